@@ -1,0 +1,45 @@
+// The scanmerge command line: one subcommand per pipeline stage (DESIGN.md), plus `info`, `run`,
+// `demo`. Bad input surfaces as scanmerge::Error: one line on stderr and exit code 2.
+#include <cstdio>
+#include <exception>
+#include <string>
+
+#include <CLI/CLI.hpp>
+#include <spdlog/sinks/stdout_color_sinks.h>
+#include <spdlog/spdlog.h>
+
+#include "app/commands.h"
+#include "geom/error.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"scanmerge: plan laser scans from SfM and merge them with the images"};
+  app.set_version_flag("--version", std::string("scanmerge ") + SCANMERGE_VERSION);
+  app.require_subcommand(1);
+  std::string log_level = "info";
+  app.add_option("--log-level", log_level, "trace, debug, info, warn, error or off")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
+
+  scanmerge::app::CommandRegistry registry;
+  scanmerge::app::RegisterCommands(app, &registry);
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e) == 0 ? 0 : 2;
+  }
+
+  auto logger = spdlog::stderr_color_mt("scanmerge");
+  spdlog::set_default_logger(logger);
+  spdlog::set_pattern("[%H:%M:%S.%e] [%^%l%$] %v");
+  spdlog::set_level(spdlog::level::from_str(log_level));
+
+  try {
+    return registry.Run();
+  } catch (const scanmerge::Error& e) {
+    std::fprintf(stderr, "scanmerge: error: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "scanmerge: internal error: %s\n", e.what());
+    return 1;
+  }
+}

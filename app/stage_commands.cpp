@@ -1,0 +1,44 @@
+// The pipeline stages of DESIGN.md. A stage that is not built yet says so and exits 2: it never fakes
+// a result.
+#include <cstdio>
+#include <string>
+
+#include "app/commands.h"
+
+namespace scanmerge::app {
+namespace {
+
+struct PendingStage {
+  const char* name;
+  const char* description;
+};
+
+constexpr PendingStage kPendingStages[] = {
+    {"sim", "write a synthetic workspace with ground truth"},
+    {"mesh", "surface mesh from the SfM points"},
+    {"plan", "plan laser-scan stations from the SfM mesh"},
+    {"synth", "synthesize cube maps and aerial views from the laser points"},
+    {"match", "match synthetic with captured images, lift to 3D-3D"},
+    {"register", "coarse registration of each scan (RANSAC + Umeyama)"},
+    {"merge", "fine merge by generalized bundle adjustment"},
+    {"eval", "evaluate as the paper does"},
+    {"export", "export glTF, PLY, COLMAP and MeshLab files"},
+    {"run", "run every stage whose inputs changed"},
+    {"demo", "run the whole pipeline on the built-in synthetic scene"},
+};
+
+}  // namespace
+
+void RegisterStageCommands(CLI::App& app, CommandRegistry* registry) {
+  for (const PendingStage& stage : kPendingStages) {
+    CLI::App* command = app.add_subcommand(stage.name, std::string(stage.description) + " (not implemented yet)");
+    command->allow_extras();
+    const std::string name = stage.name;
+    registry->Add(command, [name] {
+      std::fprintf(stderr, "scanmerge %s: not implemented yet\n", name.c_str());
+      return 2;
+    });
+  }
+}
+
+}  // namespace scanmerge::app

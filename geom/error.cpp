@@ -1,0 +1,26 @@
+#include "geom/error.h"
+
+namespace scanmerge {
+namespace {
+
+std::string Compose(const std::string& file, const std::string& where, const std::string& what) {
+  std::string message = file;
+  if (!where.empty()) message += (message.empty() ? "" : ": ") + where;
+  if (!message.empty()) message += ": ";
+  return message + what;
+}
+
+}  // namespace
+
+Error::Error(std::string file, std::string where, const std::string& what)
+    : std::runtime_error(Compose(file, where, what)), file_(std::move(file)), where_(std::move(where)) {}
+
+Error Error::AtLine(const std::string& file, int64_t line, const std::string& what) {
+  return Error(file, "line " + std::to_string(line), what);
+}
+
+Error Error::AtByte(const std::string& file, uint64_t offset, const std::string& what) {
+  return Error(file, "byte " + std::to_string(offset), what);
+}
+
+}  // namespace scanmerge

@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# Entry point for a fresh Debian 12 machine: set up, build, then run the demo or the tests.
+#   ./scanmerge.sh demo [WORKSPACE]   set up, build, run the main job on the built-in synthetic scene
+#   ./scanmerge.sh test [--slow]      set up, build, run the test suite through CTest (--slow adds the slower set)
+#   ./scanmerge.sh build              set up and build only (build/ in Release)
+# Environment: BUILD_DIR (default build), BUILD_TYPE (default Release), CMAKE_ARGS (extra -D options).
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+build_dir="${BUILD_DIR:-$root/build}"
+build_type="${BUILD_TYPE:-Release}"
+jobs="$(nproc)"
+
+build() {
+  "$root/scripts/setup.sh"
+  # shellcheck disable=SC2086
+  cmake -S "$root" -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE="$build_type" ${CMAKE_ARGS:-}
+  cmake --build "$build_dir" -j "$jobs"
+}
+
+cmd="${1:-}"
+shift || true
+case "$cmd" in
+  build)
+    build
+    ;;
+  test)
+    build
+    labels=(-LE slow)
+    [[ "${1:-}" == "--slow" ]] && labels=()
+    ctest --test-dir "$build_dir" --output-on-failure -j "$jobs" "${labels[@]}"
+    ;;
+  demo)
+    build
+    "$build_dir/app/scanmerge" demo --workspace "${1:-$root/ws/demo}"
+    ;;
+  *)
+    sed -n '2,7p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
+    exit 2
+    ;;
+esac
