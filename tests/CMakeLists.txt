@@ -13,9 +13,8 @@ foreach(source ${test_sources})
   target_compile_definitions(${target} PRIVATE
     SCANMERGE_ASSETS_DIR="${PROJECT_SOURCE_DIR}/assets"
     SCANMERGE_BINARY_DIR="${PROJECT_BINARY_DIR}")
-  if(TARGET scanmerge_${module})
-    target_link_libraries(${target} PRIVATE scanmerge::${module})
-  endif()
+  # A test links its own module's library; tests of higher modules see the lower ones through it.
+  target_link_libraries(${target} PRIVATE scanmerge::${module})
   target_link_libraries(${target} PRIVATE GTest::gtest GTest::gtest_main GTest::gmock)
   add_test(NAME ${module}/${name} COMMAND ${target})
   set_tests_properties(${module}/${name} PROPERTIES WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})

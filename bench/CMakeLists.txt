@@ -1,0 +1,13 @@
+# Every bench/<name>_bench.cpp is one Google Benchmark executable, bench_<name>.
+file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cpp)
+foreach(source ${bench_sources})
+  get_filename_component(name ${source} NAME_WE)
+  add_executable(bench_${name} ${source})
+  target_compile_options(bench_${name} PRIVATE ${SCANMERGE_WARNINGS})
+  target_link_libraries(bench_${name} PRIVATE scanmerge::geom benchmark::benchmark benchmark::benchmark_main)
+  foreach(module render optimize sim pipeline)
+    if(TARGET scanmerge_${module})
+      target_link_libraries(bench_${name} PRIVATE scanmerge::${module})
+    endif()
+  endforeach()
+endforeach()
