@@ -26,7 +26,7 @@ add_subdirectory(geom)
 #add_subdirectory(render)
 #add_subdirectory(optimize)
 #add_subdirectory(sim)
-#add_subdirectory(pipeline)
+add_subdirectory(pipeline)
 add_subdirectory(app)
 
 if(SCANMERGE_BUILD_TESTS)

@@ -1,0 +1,2 @@
+scanmerge_library(pipeline
+  PUBLIC_DEPS scanmerge::geom nlohmann_json::nlohmann_json)
