@@ -1,7 +1,8 @@
 # Every bench/<name>_bench.cpp is one Google Benchmark executable, bench_<name>.
 file(GLOB bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cpp)
 foreach(source ${bench_sources})
-  get_filename_component(name ${source} NAME_WE)
+  get_filename_component(file_name ${source} NAME_WE)
+  string(REGEX REPLACE "_bench$" "" name ${file_name})
   add_executable(bench_${name} ${source})
   target_compile_options(bench_${name} PRIVATE ${SCANMERGE_WARNINGS})
   target_link_libraries(bench_${name} PRIVATE scanmerge::geom benchmark::benchmark benchmark::benchmark_main)

@@ -2,6 +2,8 @@
 
 #include <cerrno>
 #include <charconv>
+#include <cmath>
+#include <limits>
 #include <cstring>
 
 #include "geom/error.h"
@@ -98,7 +100,15 @@ void SplitTokens(std::string_view line, std::vector<std::string_view>* tokens) {
 }
 
 bool ParseNumber(std::string_view token, double* value) { return ParseWith(token, value); }
-bool ParseNumber(std::string_view token, float* value) { return ParseWith(token, value); }
+bool ParseNumber(std::string_view token, float* value) {
+  if (ParseWith(token, value)) return true;
+  // from_chars reports 1e-50 as out of range, yet it is a valid number that rounds to zero or a denormal;
+  // only a true overflow fails.
+  double wide;
+  if (!ParseWith(token, &wide) || std::abs(wide) > std::numeric_limits<float>::max()) return false;
+  *value = static_cast<float>(wide);
+  return true;
+}
 bool ParseNumber(std::string_view token, int64_t* value) { return ParseWith(token, value); }
 bool ParseNumber(std::string_view token, uint64_t* value) { return ParseWith(token, value); }
 bool ParseNumber(std::string_view token, int32_t* value) { return ParseWith(token, value); }

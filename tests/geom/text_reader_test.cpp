@@ -71,6 +71,12 @@ TEST(ParseNumber, Strict) {
   EXPECT_FALSE(ParseNumber("", &d));
   EXPECT_TRUE(ParseNumber("nan", &d));
   EXPECT_TRUE(std::isnan(d));
+  float f;
+  EXPECT_TRUE(ParseNumber("1e-50", &f));
+  EXPECT_EQ(f, 0.0f);
+  EXPECT_FALSE(ParseNumber("1e50", &f));
+  EXPECT_TRUE(ParseNumber("0.1", &f));
+  EXPECT_EQ(f, 0.1f);
   int32_t i;
   EXPECT_TRUE(ParseNumber("-42", &i));
   EXPECT_EQ(i, -42);
