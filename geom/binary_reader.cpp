@@ -33,6 +33,7 @@ void BinaryReader::Read(void* out, size_t n, const char* what) {
       begin_ = 0;
       end_ = std::fread(buffer_.data(), 1, buffer_.size(), file_);
       if (end_ == 0) {
+        if (std::ferror(file_)) throw Error::AtByte(path_, offset_, std::string("read error while reading ") + what);
         throw Error::AtByte(path_, at, std::string("file ends while reading ") + what);
       }
     }

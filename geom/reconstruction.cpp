@@ -1,5 +1,7 @@
 #include "geom/reconstruction.h"
 
+#include <unordered_set>
+
 namespace scanmerge::geom {
 
 bool Reconstruction::IsConsistent(std::string* why) const {
@@ -19,8 +21,19 @@ bool Reconstruction::IsConsistent(std::string* why) const {
       }
     }
   }
+  size_t linked_points2D = 0;
+  for (const Image& image : images) {
+    for (const Point2D& p : image.points2D) linked_points2D += p.HasPoint3D();
+  }
+  size_t track_elements = 0;
+  std::unordered_set<uint64_t> seen;
   for (const Point3D& point : points3D) {
+    track_elements += point.track.size();
     for (const TrackElement& el : point.track) {
+      if (!seen.insert((uint64_t{el.image_id} << 32) | el.point2D_idx).second) {
+        return fail("2D point " + std::to_string(el.point2D_idx) + " of image " + std::to_string(el.image_id) +
+                    " is listed twice in tracks");
+      }
       const Image* image = images.Find(el.image_id);
       if (image == nullptr) {
         return fail("point3D " + std::to_string(point.point3D_id) + " names image " +
@@ -37,6 +50,12 @@ bool Reconstruction::IsConsistent(std::string* why) const {
                     " do not name each other");
       }
     }
+  }
+  // Track elements are distinct and each names a 2D point that names it back, so equal counts mean the
+  // links are a bijection: no 2D point is missing from its point's track.
+  if (linked_points2D != track_elements) {
+    return fail(std::to_string(linked_points2D) + " 2D points name a point3D but tracks hold " +
+                std::to_string(track_elements) + " elements");
   }
   return true;
 }

@@ -18,7 +18,10 @@ bool ParseWith(std::string_view token, T* value) {
   if (token.empty()) return false;
   const char* first = token.data();
   const char* last = token.data() + token.size();
-  if (*first == '+') ++first;  // from_chars rejects a leading '+', which text files do contain
+  if (*first == '+') {  // from_chars rejects a leading '+', which text files do contain
+    ++first;
+    if (first == last || *first == '-' || *first == '+') return false;
+  }
   const auto [ptr, ec] = std::from_chars(first, last, *value);
   return ec == std::errc() && ptr == last;
 }

@@ -68,6 +68,8 @@ TEST(ParseNumber, Strict) {
   EXPECT_TRUE(ParseNumber("+2", &d));
   EXPECT_EQ(d, 2.0);
   EXPECT_FALSE(ParseNumber("1.0abc", &d));
+  EXPECT_FALSE(ParseNumber("+-1", &d));
+  EXPECT_FALSE(ParseNumber("+", &d));
   EXPECT_FALSE(ParseNumber("", &d));
   EXPECT_TRUE(ParseNumber("nan", &d));
   EXPECT_TRUE(std::isnan(d));
