@@ -15,6 +15,7 @@ int main(int argc, char** argv) {
   CLI::App app{"scanmerge: plan laser scans from SfM and merge them with the images"};
   app.set_version_flag("--version", std::string("scanmerge ") + SCANMERGE_VERSION);
   app.require_subcommand(1);
+  app.fallthrough();  // global options such as --log-level may follow the subcommand
   std::string log_level = "info";
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error or off")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
@@ -36,9 +37,11 @@ int main(int argc, char** argv) {
   try {
     return registry.Run();
   } catch (const scanmerge::Error& e) {
+    std::fflush(stdout);  // what was printed comes first, the error last
     std::fprintf(stderr, "scanmerge: error: %s\n", e.what());
     return 2;
   } catch (const std::exception& e) {
+    std::fflush(stdout);
     std::fprintf(stderr, "scanmerge: internal error: %s\n", e.what());
     return 1;
   }

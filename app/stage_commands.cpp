@@ -33,6 +33,7 @@ void RegisterStageCommands(CLI::App& app, CommandRegistry* registry) {
   for (const PendingStage& stage : kPendingStages) {
     CLI::App* command = app.add_subcommand(stage.name, std::string(stage.description) + " (not implemented yet)");
     command->allow_extras();
+    command->fallthrough(false);  // keep its arguments: it reports itself, whatever they are
     const std::string name = stage.name;
     registry->Add(command, [name] {
       std::fprintf(stderr, "scanmerge %s: not implemented yet\n", name.c_str());

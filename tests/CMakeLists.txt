@@ -14,7 +14,14 @@ foreach(source ${test_sources})
     SCANMERGE_ASSETS_DIR="${PROJECT_SOURCE_DIR}/assets"
     SCANMERGE_BINARY_DIR="${PROJECT_BINARY_DIR}")
   # A test links its own module's library; tests of higher modules see the lower ones through it.
-  target_link_libraries(${target} PRIVATE scanmerge::${module})
+  # Tests of app/ run the executable itself.
+  if(module STREQUAL "app")
+    target_link_libraries(${target} PRIVATE scanmerge::geom)
+    target_compile_definitions(${target} PRIVATE SCANMERGE_EXE="$<TARGET_FILE:scanmerge>")
+    add_dependencies(${target} scanmerge)
+  else()
+    target_link_libraries(${target} PRIVATE scanmerge::${module})
+  endif()
   target_link_libraries(${target} PRIVATE GTest::gtest GTest::gtest_main GTest::gmock)
   add_test(NAME ${module}/${name} COMMAND ${target})
   set_tests_properties(${module}/${name} PROPERTIES WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})

@@ -1,0 +1,128 @@
+#include "render/image_io.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <memory>
+
+#include <OpenImageIO/imageio.h>
+
+#include "geom/error.h"
+
+namespace scanmerge::render {
+namespace {
+
+namespace fs = std::filesystem;
+
+// OpenImageIO picks the format by the extension, so the temp file keeps it: "dir/.name.tmp.PID.N.ext".
+std::string TempPath(const std::string& path) {
+  static std::atomic<uint64_t> counter{0};
+  const fs::path p(path);
+  return (p.parent_path() / ("." + p.stem().string() + ".tmp." + std::to_string(::getpid()) + "." +
+                             std::to_string(counter++) + p.extension().string()))
+      .string();
+}
+
+void Write(const std::string& path, int width, int height, int channels, OIIO::TypeDesc type, const void* data,
+           bool zip) {
+  if (width <= 0 || height <= 0) throw Error(path, "", "refusing to write an empty image");
+  const fs::path parent = fs::path(path).parent_path();
+  std::error_code ec;
+  if (!parent.empty()) fs::create_directories(parent, ec);
+  auto out = OIIO::ImageOutput::create(path);
+  if (!out) throw Error(path, "", "no image writer for this extension: " + OIIO::geterror());
+  OIIO::ImageSpec spec(width, height, channels, type);
+  if (zip) spec.attribute("compression", "zip");
+  const std::string temp = TempPath(path);
+  if (!out->open(temp, spec) || !out->write_image(type, data) || !out->close()) {
+    const std::string why = out->geterror();
+    std::remove(temp.c_str());
+    throw Error(path, "", "cannot write image: " + why);
+  }
+  if (std::rename(temp.c_str(), path.c_str()) != 0) {
+    std::remove(temp.c_str());
+    throw Error(path, "", "cannot rename the finished image into place");
+  }
+}
+
+std::unique_ptr<OIIO::ImageInput> Open(const std::string& path) {
+  if (!fs::is_regular_file(path)) throw Error(path, "", "image file does not exist");
+  auto in = OIIO::ImageInput::open(path);
+  if (!in) throw Error(path, "", "cannot read image: " + OIIO::geterror());
+  const OIIO::ImageSpec& spec = in->spec();
+  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0) throw Error(path, "", "image is empty");
+  return in;
+}
+
+// Decodes channels [0, channels) as `type` into `data`, replicating channel 0 for grey input.
+void Decode(const std::string& path, OIIO::ImageInput& in, int channels, OIIO::TypeDesc type, void* data) {
+  const int have = in.spec().nchannels;
+  const int take = std::min(have, channels);
+  const size_t elem = type.size();
+  const OIIO::stride_t xstride = static_cast<OIIO::stride_t>(channels * elem);
+  if (!in.read_image(0, 0, 0, take, type, data, xstride)) {
+    throw Error(path, "", "cannot decode image: " + in.geterror());
+  }
+  if (take < channels) {
+    auto* bytes = static_cast<unsigned char*>(data);
+    const size_t n = static_cast<size_t>(in.spec().width) * in.spec().height;
+    for (size_t i = 0; i < n; ++i) {
+      for (int c = take; c < channels; ++c) std::memcpy(bytes + (i * channels + c) * elem, bytes + i * channels * elem, elem);
+    }
+  }
+}
+
+}  // namespace
+
+void WriteImage(const std::string& path, const Image<geom::Rgb8>& image) {
+  Write(path, image.width, image.height, 3, OIIO::TypeDesc::UINT8, image.pixels.data(), false);
+}
+
+void WriteImage(const std::string& path, const Image<uint8_t>& image) {
+  Write(path, image.width, image.height, 1, OIIO::TypeDesc::UINT8, image.pixels.data(), false);
+}
+
+void WriteImage(const std::string& path, const Image<float>& image) {
+  Write(path, image.width, image.height, 1, OIIO::TypeDesc::FLOAT, image.pixels.data(), true);
+}
+
+void WriteIndexImage(const std::string& path, const Image<int32_t>& image) {
+  std::vector<uint32_t> shifted(image.pixels.size());
+  for (size_t i = 0; i < shifted.size(); ++i) shifted[i] = static_cast<uint32_t>(image.pixels[i]) + 1u;
+  Write(path, image.width, image.height, 1, OIIO::TypeDesc::UINT32, shifted.data(), true);
+}
+
+Image<geom::Rgb8> ReadColorImage(const std::string& path) {
+  auto in = Open(path);
+  Image<geom::Rgb8> image(in->spec().width, in->spec().height, geom::Rgb8{0, 0, 0});
+  Decode(path, *in, 3, OIIO::TypeDesc::UINT8, image.pixels.data());
+  return image;
+}
+
+Image<float> ReadFloatImage(const std::string& path) {
+  auto in = Open(path);
+  Image<float> image(in->spec().width, in->spec().height, 0.0f);
+  Decode(path, *in, 1, OIIO::TypeDesc::FLOAT, image.pixels.data());
+  return image;
+}
+
+Image<int32_t> ReadIndexImage(const std::string& path) {
+  auto in = Open(path);
+  Image<uint32_t> shifted(in->spec().width, in->spec().height, 0u);
+  Decode(path, *in, 1, OIIO::TypeDesc::UINT32, shifted.pixels.data());
+  Image<int32_t> image(shifted.width, shifted.height, -1);
+  for (size_t i = 0; i < image.pixels.size(); ++i) image.pixels[i] = static_cast<int32_t>(shifted.pixels[i] - 1u);
+  return image;
+}
+
+void ReadImageSize(const std::string& path, int* width, int* height) {
+  auto in = Open(path);
+  *width = in->spec().width;
+  *height = in->spec().height;
+}
+
+}  // namespace scanmerge::render

@@ -1,0 +1,93 @@
+// The command line as a user meets it: exit codes, one-line errors, `info` on every format.
+#include <array>
+#include <cstdio>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "test_util.h"
+
+namespace scanmerge {
+namespace {
+
+struct Result {
+  int exit_code;
+  std::string output;  // stdout and stderr together
+};
+
+Result RunCli(const std::string& args) {
+  const std::string command = std::string(SCANMERGE_EXE) + " " + args + " 2>&1";
+  FILE* pipe = popen(command.c_str(), "r");
+  std::string output;
+  std::array<char, 4096> buffer;
+  size_t n;
+  while ((n = fread(buffer.data(), 1, buffer.size(), pipe)) > 0) output.append(buffer.data(), n);
+  const int status = pclose(pipe);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, output};
+}
+
+TEST(Cli, VersionAndHelp) {
+  EXPECT_EQ(RunCli("--version").exit_code, 0);
+  const Result help = RunCli("--help");
+  EXPECT_EQ(help.exit_code, 0);
+  for (const char* stage : {"sim", "mesh", "plan", "synth", "match", "register", "merge", "eval", "export", "run",
+                            "demo", "info"}) {
+    EXPECT_NE(help.output.find(stage), std::string::npos) << stage;
+  }
+}
+
+TEST(Cli, UnknownOptionsAndMissingSubcommandExitTwo) {
+  EXPECT_EQ(RunCli("").exit_code, 2);
+  EXPECT_EQ(RunCli("--no-such-flag").exit_code, 2);
+}
+
+TEST(Cli, InfoOnEachFormat) {
+  const Result colmap = RunCli("info " + (testing::AssetsDir() / "colmap_tiny").string());
+  EXPECT_EQ(colmap.exit_code, 0) << colmap.output;
+  EXPECT_NE(colmap.output.find("images: 4"), std::string::npos) << colmap.output;
+
+  testing::ScopedTempDir dir;
+  const std::string ply = dir.File("two.ply");
+  testing::WriteText(ply,
+                     "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+                     "property float z\nend_header\n0 0 0\n1 2 3\n");
+  const Result points = RunCli("info " + ply);
+  EXPECT_EQ(points.exit_code, 0) << points.output;
+  EXPECT_NE(points.output.find("element vertex x 2"), std::string::npos) << points.output;
+  EXPECT_NE(points.output.find("[1.000, 2.000, 3.000]"), std::string::npos) << points.output;
+
+  const std::string ptx = dir.File("one.ptx");
+  testing::WriteText(ptx,
+                     "1\n2\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n1 0 0 0\n0 1 0 0\n0 0 1 0\n0 0 0 1\n"
+                     "1 2 3 0.5\n0 0 0 0.5\n");
+  const Result scan = RunCli("info " + ptx);
+  EXPECT_EQ(scan.exit_code, 0) << scan.output;
+  EXPECT_NE(scan.output.find("1 columns x 2 rows, 1 points kept"), std::string::npos) << scan.output;
+
+  const std::string obj = dir.File("tri.obj");
+  testing::WriteText(obj, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
+  const Result mesh = RunCli("info " + obj);
+  EXPECT_EQ(mesh.exit_code, 0) << mesh.output;
+  EXPECT_NE(mesh.output.find("triangles: 1, area 0.500"), std::string::npos) << mesh.output;
+}
+
+TEST(Cli, BadInputIsOneLineAndExitTwo) {
+  const std::string bad = (testing::AssetsDir() / "bad/ply/absurd_list_count.ply").string();
+  const Result r = RunCli("info " + bad + " --log-level off");
+  EXPECT_EQ(r.exit_code, 2);
+  const size_t error = r.output.find("scanmerge: error: " + bad + ": byte ");
+  ASSERT_NE(error, std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find('\n', error), r.output.size() - 1) << "the error is one line at the end";
+
+  EXPECT_EQ(RunCli("info /no/such/file.ply").exit_code, 2);
+  EXPECT_EQ(RunCli("info " + (testing::AssetsDir() / "scenes").string() + "/nothing.xyz").exit_code, 2);
+}
+
+TEST(Cli, StagesNotBuiltSayItAndExitTwo) {
+  const Result r = RunCli("merge --workspace /tmp/none");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.output.find("not implemented yet"), std::string::npos) << r.output;
+}
+
+}  // namespace
+}  // namespace scanmerge
