@@ -2,6 +2,7 @@
 // Image<geom::Rgb8>, depth Image<float> (+inf where nothing was seen), indices Image<int32_t> (-1: none).
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 #include <vector>
 
