@@ -24,8 +24,8 @@ include(cmake/ScanmergeTargets.cmake)
 # One folder, one library, one namespace; arrows point down DESIGN.md's table only.
 add_subdirectory(geom)
 add_subdirectory(render)
-#add_subdirectory(optimize)
-#add_subdirectory(sim)
+add_subdirectory(optimize)
+add_subdirectory(sim)
 add_subdirectory(pipeline)
 add_subdirectory(app)
 

@@ -1,0 +1,2 @@
+scanmerge_library(optimize
+  PUBLIC_DEPS scanmerge::geom)

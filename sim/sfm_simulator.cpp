@@ -1,0 +1,550 @@
+#include "sim/sfm_simulator.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <map>
+#include <numeric>
+#include <random>
+#include <stdexcept>
+#include <thread>
+
+#include <Eigen/Geometry>
+#include <Eigen/SVD>
+#include <opencv2/core.hpp>
+#include <opencv2/features2d.hpp>
+
+namespace scanmerge::sim {
+namespace {
+
+constexpr int kDescriptorSize = 128;
+constexpr int kCoarseFactor = 8;   // coarse depth maps for pair selection
+constexpr int kGridCell = 16;      // px, keypoint buckets for guided matching
+constexpr int kOverlapSamples = 100;
+
+using Descriptors = Eigen::Matrix<float, kDescriptorSize, Eigen::Dynamic>;
+
+struct Feature {
+  Eigen::Vector2d xy;        // COLMAP pixel coordinates (top-left pixel centre at 0.5, 0.5)
+  float size = 0.0f;         // SIFT keypoint diameter, px
+  Eigen::Vector3d world;     // true surface point; NaN where the sky was seen
+  int32_t face = -1;
+  geom::Rgb8 color{0, 0, 0};
+  bool HasPoint() const { return std::isfinite(world.x()); }
+};
+
+struct ImageData {
+  CapturedView view;
+  std::vector<Feature> features;
+  Descriptors descriptors;
+  render::Image<float> coarse_depth;
+  // Keypoint indices bucketed by kGridCell x kGridCell cells, row-major.
+  int grid_cols = 0, grid_rows = 0;
+  std::vector<std::vector<int>> grid;
+};
+
+struct Match {
+  int a, b;       // feature indices
+  bool correct;
+};
+
+struct PairMatches {
+  int image_a, image_b;
+  std::vector<Match> matches;
+  size_t num_candidates = 0;  // passed ratio and mutual tests
+};
+
+template <typename Fn>
+void ParallelFor(size_t n, int threads, Fn fn) {
+  std::atomic<size_t> next{0};
+  auto worker = [&] {
+    for (size_t i = next++; i < n; i = next++) fn(i);
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (auto& thread : pool) thread.join();
+}
+
+// Projects a world point; false when behind the camera.
+bool Project(const CapturedView& view, const Eigen::Vector3d& world, Eigen::Vector2d* xy, double* depth) {
+  const Eigen::Vector3d in_cam = view.cam_from_world * world;
+  if (in_cam.z() <= 1e-6) return false;
+  *xy = view.camera.ImgFromCam(in_cam);
+  *depth = in_cam.z();
+  return true;
+}
+
+bool InImage(const geom::Camera& camera, const Eigen::Vector2d& xy) {
+  return xy.x() >= 0 && xy.y() >= 0 && xy.x() < camera.width && xy.y() < camera.height;
+}
+
+// Pixel fundamental matrix x_b^T F x_a = 0 from the true poses.
+Eigen::Matrix3d FundamentalMatrix(const CapturedView& a, const CapturedView& b) {
+  const geom::Rigid3 b_from_a = b.cam_from_world * a.cam_from_world.Inverse();
+  const Eigen::Vector3d t = b_from_a.translation;
+  Eigen::Matrix3d tx;
+  tx << 0, -t.z(), t.y(), t.z(), 0, -t.x(), -t.y(), t.x(), 0;
+  const Eigen::Matrix3d essential = tx * b_from_a.rotation.toRotationMatrix();
+  return b.camera.CalibrationMatrix().transpose().inverse() * essential * a.camera.CalibrationMatrix().inverse();
+}
+
+double LineDistance(const Eigen::Vector3d& line, const Eigen::Vector2d& xy) {
+  return std::abs(line.x() * xy.x() + line.y() * xy.y() + line.z()) / std::hypot(line.x(), line.y());
+}
+
+// Keypoints of `image` within `band` px of the line (a, b, c).
+void CandidatesNearLine(const ImageData& image, const Eigen::Vector3d& line, double band, std::vector<int>* out) {
+  out->clear();
+  const double norm = std::hypot(line.x(), line.y());
+  if (norm < 1e-12) return;
+  const double a = line.x() / norm, b = line.y() / norm, c = line.z() / norm;
+  const double reach = band + kGridCell * 0.7072;  // a cell's half diagonal
+  for (int gy = 0; gy < image.grid_rows; ++gy) {
+    const double cy = (gy + 0.5) * kGridCell;
+    // Cells whose centre is within `reach` of the line; scan only the x range the band spans in this row.
+    int x_lo = 0, x_hi = image.grid_cols - 1;
+    if (std::abs(a) > 1e-9) {
+      const double x0 = (-(b * cy + c) - reach) / a, x1 = (-(b * cy + c) + reach) / a;
+      x_lo = std::max(0, static_cast<int>(std::floor(std::min(x0, x1) / kGridCell)) - 1);
+      x_hi = std::min(image.grid_cols - 1, static_cast<int>(std::floor(std::max(x0, x1) / kGridCell)) + 1);
+    }
+    for (int gx = x_lo; gx <= x_hi; ++gx) {
+      const double cx = (gx + 0.5) * kGridCell;
+      if (std::abs(a * cx + b * cy + c) > reach) continue;
+      for (int k : image.grid[gy * image.grid_cols + gx]) {
+        const Eigen::Vector2d& xy = image.features[k].xy;
+        if (std::abs(a * xy.x() + b * xy.y() + c) <= band) out->push_back(k);
+      }
+    }
+  }
+}
+
+// For each feature of `from`, its match in `to` by the ratio test among the epipolar candidates; -1 when
+// none passes.
+std::vector<int> GuidedMatches(const ImageData& from, const ImageData& to, const Eigen::Matrix3d& f_to_from,
+                               const SfmSimulatorOptions& options) {
+  std::vector<int> best(from.features.size(), -1);
+  std::vector<int> candidates;
+  for (size_t i = 0; i < from.features.size(); ++i) {
+    const Eigen::Vector3d line = f_to_from * from.features[i].xy.homogeneous();
+    CandidatesNearLine(to, line, options.epipolar_threshold, &candidates);
+    float d1 = std::numeric_limits<float>::infinity(), d2 = d1;
+    int arg = -1;
+    for (int k : candidates) {
+      const float d = (from.descriptors.col(i) - to.descriptors.col(k)).norm();
+      if (d < d1 || (d == d1 && k < arg)) {
+        d2 = d1;
+        d1 = d;
+        arg = k;
+      } else if (d < d2) {
+        d2 = d;
+      }
+    }
+    if (arg < 0) continue;
+    const bool pass = std::isfinite(d2) ? d1 < options.ratio * d2 : d1 < options.max_descriptor_distance;
+    if (pass) best[i] = arg;
+  }
+  return best;
+}
+
+// Whether features fa (in a) and fb (in b) see the same surface point.
+bool SamePoint(const ImageData& a, const Feature& fa, const ImageData& b, const Feature& fb, double tolerance) {
+  if (!fa.HasPoint() || !fb.HasPoint()) return false;
+  Eigen::Vector2d xy;
+  double depth;
+  if (!Project(b.view, fa.world, &xy, &depth) || (xy - fb.xy).norm() > tolerance) return false;
+  if (!Project(a.view, fb.world, &xy, &depth) || (xy - fa.xy).norm() > tolerance) return false;
+  return true;
+}
+
+struct UnionFind {
+  std::vector<uint32_t> parent;
+  explicit UnionFind(size_t n) : parent(n) { std::iota(parent.begin(), parent.end(), 0u); }
+  uint32_t Find(uint32_t x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  }
+  void Union(uint32_t a, uint32_t b) {
+    a = Find(a);
+    b = Find(b);
+    if (a != b) parent[std::max(a, b)] = std::min(a, b);  // the smaller id is the root: order-independent
+  }
+};
+
+struct Observation {
+  int image;
+  int feature;
+  Eigen::Vector2d xy;  // observed, noisy
+};
+
+// Linear (DLT) triangulation refined by Gauss-Newton on the reprojection error.
+bool Triangulate(const std::vector<Observation>& obs, const std::vector<geom::Rigid3>& poses,
+                 const std::vector<ImageData>& images, Eigen::Vector3d* point) {
+  Eigen::MatrixXd a(2 * obs.size(), 4);
+  for (size_t k = 0; k < obs.size(); ++k) {
+    const geom::Camera& camera = images[obs[k].image].view.camera;
+    const Eigen::Vector2d n = camera.CamFromImg(obs[k].xy);
+    const Eigen::Matrix<double, 3, 4> p = poses[obs[k].image].ToMatrix3x4();
+    a.row(2 * k) = n.x() * p.row(2) - p.row(0);
+    a.row(2 * k + 1) = n.y() * p.row(2) - p.row(1);
+  }
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(a, Eigen::ComputeFullV);
+  const Eigen::Vector4d h = svd.matrixV().col(3);
+  if (std::abs(h.w()) < 1e-12) return false;
+  Eigen::Vector3d x = h.head<3>() / h.w();
+  for (int iter = 0; iter < 8; ++iter) {
+    Eigen::Matrix3d jtj = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d jtr = Eigen::Vector3d::Zero();
+    for (const Observation& o : obs) {
+      const geom::Camera& camera = images[o.image].view.camera;
+      const geom::Rigid3& pose = poses[o.image];
+      const Eigen::Vector3d c = pose * x;
+      if (c.z() <= 1e-9) return false;
+      // Pinhole Jacobian (the simulator's cameras have no distortion).
+      const double fx = camera.FocalX(), fy = camera.FocalY(), iz = 1.0 / c.z();
+      Eigen::Matrix<double, 2, 3> jc;
+      jc << fx * iz, 0, -fx * c.x() * iz * iz, 0, fy * iz, -fy * c.y() * iz * iz;
+      const Eigen::Matrix<double, 2, 3> j = jc * pose.rotation.toRotationMatrix();
+      const Eigen::Vector2d r = camera.ImgFromCam(c) - o.xy;
+      jtj += j.transpose() * j;
+      jtr += j.transpose() * r;
+    }
+    const Eigen::Vector3d step = jtj.ldlt().solve(-jtr);
+    if (!step.allFinite()) return false;
+    x += step;
+    if (step.norm() < 1e-10 * (1 + x.norm())) break;
+  }
+  *point = x;
+  return x.allFinite();
+}
+
+double ReprojectionError(const Observation& o, const std::vector<geom::Rigid3>& poses,
+                         const std::vector<ImageData>& images, const Eigen::Vector3d& point) {
+  const Eigen::Vector3d c = poses[o.image] * point;
+  if (c.z() <= 1e-9) return std::numeric_limits<double>::infinity();
+  return (images[o.image].view.camera.ImgFromCam(c) - o.xy).norm();
+}
+
+}  // namespace
+
+void SfmSimulatorOptions::Check() const {
+  if (max_features <= 0 || !(ratio > 0 && ratio <= 1) || !(epipolar_threshold > 0) || !(correct_tolerance > 0) ||
+      !(min_overlap >= 0 && min_overlap <= 1) || max_pairs_per_image <= 0 || !(pixel_noise >= 0) ||
+      !(max_reprojection_error > 0) || !(min_triangulation_angle_deg >= 0) || threads < 0 ||
+      !(max_descriptor_distance > 0)) {
+    throw std::invalid_argument("SfmSimulatorOptions: out of range");
+  }
+}
+
+struct SfmSimulator::Impl {
+  SfmSimulatorOptions options;
+  std::vector<ImageData> images;
+  cv::Ptr<cv::SIFT> sift;
+};
+
+SfmSimulator::SfmSimulator(const SfmSimulatorOptions& options) : impl_(std::make_unique<Impl>()) {
+  options.Check();
+  impl_->options = options;
+  if (impl_->options.threads == 0) impl_->options.threads = std::max(1u, std::thread::hardware_concurrency());
+  impl_->sift = cv::SIFT::create(options.max_features);
+}
+
+SfmSimulator::~SfmSimulator() = default;
+
+size_t SfmSimulator::NumImages() const { return impl_->images.size(); }
+
+void SfmSimulator::AddImage(const CapturedView& view, const RenderedView& rendered) {
+  const int w = rendered.rgb.width, h = rendered.rgb.height;
+  cv::Mat grey(h, w, CV_8U);
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      const geom::Rgb8& c = rendered.rgb(x, y);
+      grey.at<uint8_t>(y, x) = static_cast<uint8_t>((2126 * c[0] + 7152 * c[1] + 722 * c[2] + 5000) / 10000);
+    }
+  }
+  std::vector<cv::KeyPoint> keypoints;
+  cv::Mat descriptors;
+  impl_->sift->detectAndCompute(grey, cv::noArray(), keypoints, descriptors);
+
+  ImageData data;
+  data.view = view;
+  data.features.reserve(keypoints.size());
+  data.descriptors.resize(kDescriptorSize, static_cast<Eigen::Index>(keypoints.size()));
+  const Eigen::Matrix3d world_from_cam = view.cam_from_world.rotation.conjugate().toRotationMatrix();
+  const Eigen::Vector3d centre = view.cam_from_world.Origin();
+  for (size_t k = 0; k < keypoints.size(); ++k) {
+    Feature f;
+    // OpenCV puts the top-left pixel centre at (0, 0), COLMAP at (0.5, 0.5).
+    f.xy = Eigen::Vector2d(keypoints[k].pt.x + 0.5, keypoints[k].pt.y + 0.5);
+    f.size = keypoints[k].size;
+    const int px = std::clamp(static_cast<int>(std::lround(keypoints[k].pt.x)), 0, w - 1);
+    const int py = std::clamp(static_cast<int>(std::lround(keypoints[k].pt.y)), 0, h - 1);
+    const float depth = rendered.depth(px, py);
+    f.color = rendered.rgb(px, py);
+    f.face = rendered.face_id(px, py);
+    if (std::isfinite(depth)) {
+      const Eigen::Vector2d n = view.camera.CamFromImg(f.xy);
+      f.world = centre + world_from_cam * (Eigen::Vector3d(n.x(), n.y(), 1.0) * depth);
+    } else {
+      f.world = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
+    }
+    data.features.push_back(f);
+    for (int d = 0; d < kDescriptorSize; ++d) data.descriptors(d, k) = descriptors.at<float>(static_cast<int>(k), d);
+  }
+  const int cw = (w + kCoarseFactor - 1) / kCoarseFactor, ch = (h + kCoarseFactor - 1) / kCoarseFactor;
+  data.coarse_depth = render::Image<float>(cw, ch, std::numeric_limits<float>::infinity());
+  for (int y = 0; y < ch; ++y) {
+    for (int x = 0; x < cw; ++x) {
+      data.coarse_depth(x, y) = rendered.depth(std::min(w - 1, x * kCoarseFactor + kCoarseFactor / 2),
+                                               std::min(h - 1, y * kCoarseFactor + kCoarseFactor / 2));
+    }
+  }
+  data.grid_cols = (w + kGridCell - 1) / kGridCell;
+  data.grid_rows = (h + kGridCell - 1) / kGridCell;
+  data.grid.assign(static_cast<size_t>(data.grid_cols) * data.grid_rows, {});
+  for (size_t k = 0; k < data.features.size(); ++k) {
+    const int gx = std::clamp(static_cast<int>(data.features[k].xy.x() / kGridCell), 0, data.grid_cols - 1);
+    const int gy = std::clamp(static_cast<int>(data.features[k].xy.y() / kGridCell), 0, data.grid_rows - 1);
+    data.grid[gy * data.grid_cols + gx].push_back(static_cast<int>(k));
+  }
+  impl_->images.push_back(std::move(data));
+}
+
+SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
+  const SfmSimulatorOptions& options = impl_->options;
+  const std::vector<ImageData>& images = impl_->images;
+  const int n = static_cast<int>(images.size());
+  SfmResult result;
+  SfmSummary& summary = result.summary;
+  summary.num_images = n;
+  for (const ImageData& image : images) summary.num_features += image.features.size();
+
+  // 1. Pairs: the share of A's feature points that B sees unoccluded, averaged both ways.
+  std::vector<std::vector<float>> visible(n, std::vector<float>(n, 0.0f));
+  ParallelFor(static_cast<size_t>(n), options.threads, [&](size_t ia) {
+    const ImageData& a = images[ia];
+    std::vector<const Feature*> samples;
+    const size_t stride = std::max<size_t>(1, a.features.size() / kOverlapSamples);
+    for (size_t k = 0; k < a.features.size(); k += stride) {
+      if (a.features[k].HasPoint()) samples.push_back(&a.features[k]);
+    }
+    if (samples.empty()) return;
+    for (int ib = 0; ib < n; ++ib) {
+      if (ib == static_cast<int>(ia)) continue;
+      const ImageData& b = images[ib];
+      int seen = 0;
+      for (const Feature* f : samples) {
+        Eigen::Vector2d xy;
+        double depth;
+        if (!Project(b.view, f->world, &xy, &depth) || !InImage(b.view.camera, xy)) continue;
+        const int cx = std::min(b.coarse_depth.width - 1, static_cast<int>(xy.x() / kCoarseFactor));
+        const int cy = std::min(b.coarse_depth.height - 1, static_cast<int>(xy.y() / kCoarseFactor));
+        if (depth <= b.coarse_depth(cx, cy) * 1.05 + 0.05) ++seen;
+      }
+      visible[ia][ib] = static_cast<float>(seen) / samples.size();
+    }
+  });
+  std::vector<std::pair<int, int>> pairs;
+  {
+    std::vector<std::vector<uint8_t>> chosen(n, std::vector<uint8_t>(n, 0));
+    for (int a = 0; a < n; ++a) {
+      std::vector<std::pair<float, int>> partners;
+      for (int b = 0; b < n; ++b) {
+        const float overlap = 0.5f * (visible[a][b] + visible[b][a]);
+        if (b != a && overlap >= options.min_overlap) partners.push_back({-overlap, b});
+      }
+      std::sort(partners.begin(), partners.end());
+      if (partners.size() > static_cast<size_t>(options.max_pairs_per_image)) {
+        partners.resize(options.max_pairs_per_image);
+      }
+      for (const auto& [neg, b] : partners) chosen[std::min(a, b)][std::max(a, b)] = 1;
+    }
+    for (int a = 0; a < n; ++a) {
+      for (int b = a + 1; b < n; ++b) {
+        if (chosen[a][b]) pairs.push_back({a, b});
+      }
+    }
+  }
+  summary.num_pairs = pairs.size();
+
+  // 2. Guided matching with ratio and mutual tests, then the epipolar verification.
+  std::vector<PairMatches> pair_matches(pairs.size());
+  ParallelFor(pairs.size(), options.threads, [&](size_t p) {
+    const ImageData& a = images[pairs[p].first];
+    const ImageData& b = images[pairs[p].second];
+    const Eigen::Matrix3d f_ba = FundamentalMatrix(a.view, b.view);  // x_b^T F x_a = 0
+    const std::vector<int> ab = GuidedMatches(a, b, f_ba, options);
+    const std::vector<int> ba = GuidedMatches(b, a, f_ba.transpose(), options);
+    PairMatches& out = pair_matches[p];
+    out.image_a = pairs[p].first;
+    out.image_b = pairs[p].second;
+    for (size_t i = 0; i < ab.size(); ++i) {
+      const int k = ab[i];
+      if (k < 0 || ba[k] != static_cast<int>(i)) continue;
+      ++out.num_candidates;
+      const Feature& fa = a.features[i];
+      const Feature& fb = b.features[k];
+      const bool correct = SamePoint(a, fa, b, fb, options.correct_tolerance);
+      const double d = std::max(LineDistance(f_ba * fa.xy.homogeneous(), fb.xy),
+                                LineDistance(f_ba.transpose() * fb.xy.homogeneous(), fa.xy));
+      const bool verified = options.keep_wrong_matches ? d <= options.epipolar_threshold : correct;
+      if (verified) out.matches.push_back({static_cast<int>(i), k, correct});
+    }
+  });
+
+  // 3. Tracks: connected features, at most one per image (the lowest feature id wins a conflict).
+  std::vector<uint32_t> offset(n + 1, 0);
+  for (int i = 0; i < n; ++i) offset[i + 1] = offset[i] + static_cast<uint32_t>(images[i].features.size());
+  UnionFind sets(offset[n]);
+  for (const PairMatches& pm : pair_matches) {
+    summary.num_matches += pm.num_candidates;
+    summary.num_verified += pm.matches.size();
+    for (const Match& m : pm.matches) {
+      summary.num_wrong_verified += !m.correct;
+      sets.Union(offset[pm.image_a] + m.a, offset[pm.image_b] + m.b);
+    }
+  }
+  std::map<uint32_t, std::vector<uint32_t>> tracks;
+  for (uint32_t id = 0; id < offset[n]; ++id) {
+    const uint32_t root = sets.Find(id);
+    if (root != id || sets.parent.size() > 0) tracks[root].push_back(id);
+  }
+
+  // 4. Observations and triangulation from the SfM poses.
+  std::vector<geom::Rigid3> sfm_poses(n);
+  for (int i = 0; i < n; ++i) sfm_poses[i] = error.SfmPose(images[i].view.cam_from_world);
+  auto image_of = [&](uint32_t id) {
+    return static_cast<int>(std::upper_bound(offset.begin(), offset.end(), id) - offset.begin()) - 1;
+  };
+
+  // Observed 2D positions of every feature (noisy where they are in a point).
+  std::vector<Eigen::Vector2d> observed(offset[n]);
+  std::vector<uint64_t> point_of(offset[n], geom::kInvalidPoint3DId);
+  for (int i = 0; i < n; ++i) {
+    for (size_t k = 0; k < images[i].features.size(); ++k) observed[offset[i] + k] = images[i].features[k].xy;
+  }
+  double sum_r2 = 0.0, sum_dof = 0.0;
+  uint64_t next_point_id = 1;
+  for (const auto& [root, members] : tracks) {
+    if (members.size() < 2) continue;
+    std::vector<Observation> obs;
+    int last_image = -1;
+    for (uint32_t id : members) {  // ascending: the first feature of each image wins
+      const int image = image_of(id);
+      if (image == last_image) continue;
+      obs.push_back({image, static_cast<int>(id - offset[image]), Eigen::Vector2d::Zero()});
+      last_image = image;
+    }
+    if (obs.size() < 2) continue;
+    const Feature* canonical = nullptr;
+    for (const Observation& o : obs) {
+      const Feature& f = images[o.image].features[o.feature];
+      if (f.HasPoint()) {
+        canonical = &f;
+        break;
+      }
+    }
+    if (canonical == nullptr) continue;  // sky only
+    std::mt19937_64 rng(Hash(root) ^ (uint64_t{root} << 32));
+    std::normal_distribution<double> normal(0.0, 1.0);
+    bool consistent = true;
+    for (Observation& o : obs) {
+      const ImageData& image = images[o.image];
+      const Feature& f = image.features[o.feature];
+      Eigen::Vector2d xy;
+      double depth;
+      const bool same = &f == canonical || (f.HasPoint() && Project(image.view, canonical->world, &xy, &depth) &&
+                                            (xy - f.xy).norm() <= options.correct_tolerance &&
+                                            (f.world - canonical->world).norm() <=
+                                                depth * options.correct_tolerance / image.view.camera.FocalX());
+      if (&f == canonical) Project(image.view, canonical->world, &xy, &depth);
+      consistent &= same;
+      const double sigma = options.pixel_noise * (options.noise_scales_with_feature_size
+                                                      ? std::clamp(f.size / 4.0, 0.5, 4.0)
+                                                      : 1.0);
+      o.xy = (same ? xy : f.xy) + sigma * Eigen::Vector2d(normal(rng), normal(rng));
+    }
+    Eigen::Vector3d point;
+    if (!Triangulate(obs, sfm_poses, images, &point)) continue;
+    // Drop the observations beyond the reprojection threshold, once, as COLMAP's filter does.
+    std::vector<Observation> kept;
+    for (const Observation& o : obs) {
+      if (ReprojectionError(o, sfm_poses, images, point) <= options.max_reprojection_error) kept.push_back(o);
+    }
+    if (kept.size() < 2) continue;
+    if (kept.size() != obs.size() && !Triangulate(kept, sfm_poses, images, &point)) continue;
+    double max_angle = 0.0;
+    bool in_front = true;
+    double r2 = 0.0;
+    for (size_t i = 0; i < kept.size(); ++i) {
+      const double e = ReprojectionError(kept[i], sfm_poses, images, point);
+      in_front &= std::isfinite(e) && e <= options.max_reprojection_error;
+      r2 += e * e;
+      const Eigen::Vector3d ri = (point - sfm_poses[kept[i].image].Origin()).normalized();
+      for (size_t j = i + 1; j < kept.size(); ++j) {
+        const Eigen::Vector3d rj = (point - sfm_poses[kept[j].image].Origin()).normalized();
+        max_angle = std::max(max_angle, std::acos(std::clamp(ri.dot(rj), -1.0, 1.0)));
+      }
+    }
+    if (!in_front || max_angle < options.min_triangulation_angle_deg * M_PI / 180.0) continue;
+    sum_r2 += r2;
+    sum_dof += 2.0 * kept.size() - 3.0;
+
+    geom::Point3D p;
+    p.point3D_id = next_point_id++;
+    p.xyz = point;
+    p.rgb = canonical->color;
+    p.error = std::sqrt(r2 / kept.size());
+    for (const Observation& o : kept) {
+      const uint32_t id = offset[o.image] + o.feature;
+      observed[id] = o.xy;
+      point_of[id] = p.point3D_id;
+      p.track.push_back({static_cast<uint32_t>(o.image + 1), static_cast<uint32_t>(o.feature)});
+    }
+    SfmPointTruth truth;
+    truth.point3D_id = p.point3D_id;
+    truth.world = canonical->world;
+    truth.face = canonical->face;
+    truth.consistent = consistent && kept.size() == obs.size();
+    result.truth.push_back(truth);
+    summary.num_observations += kept.size();
+    result.model.points3D.Add(p.point3D_id, std::move(p));
+  }
+
+  // 5. The COLMAP model: one camera per distinct set of intrinsics, images in the order added.
+  std::vector<uint32_t> camera_of(n, 0);
+  for (int i = 0; i < n; ++i) {
+    const geom::Camera& c = images[i].view.camera;
+    for (const geom::Camera& known : result.model.cameras) {
+      if (known.model == c.model && known.width == c.width && known.height == c.height && known.params == c.params) {
+        camera_of[i] = known.camera_id;
+      }
+    }
+    if (camera_of[i] == 0) {
+      geom::Camera camera = c;
+      camera.camera_id = static_cast<uint32_t>(result.model.cameras.size() + 1);
+      camera_of[i] = camera.camera_id;
+      result.model.cameras.Add(camera.camera_id, camera);
+    }
+  }
+  for (int i = 0; i < n; ++i) {
+    geom::Image image;
+    image.image_id = static_cast<uint32_t>(i + 1);
+    image.camera_id = camera_of[i];
+    image.name = images[i].view.name;
+    image.cam_from_world = sfm_poses[i];
+    image.points2D.resize(images[i].features.size());
+    for (size_t k = 0; k < images[i].features.size(); ++k) {
+      image.points2D[k].xy = observed[offset[i] + k];
+      image.points2D[k].point3D_id = point_of[offset[i] + k];
+    }
+    result.model.images.Add(image.image_id, std::move(image));
+  }
+  summary.num_points = result.model.points3D.size();
+  summary.mean_track_length = summary.num_points == 0 ? 0.0 : double(summary.num_observations) / summary.num_points;
+  summary.noise_estimate = sum_dof > 0 ? std::sqrt(sum_r2 / sum_dof) : 0.0;
+  return result;
+}
+
+}  // namespace scanmerge::sim

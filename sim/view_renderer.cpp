@@ -1,0 +1,153 @@
+#include "sim/view_renderer.h"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "render/camera_rays.h"
+
+namespace scanmerge::sim {
+namespace {
+
+// A standard normal value from a hash of (seed, a, b): Box-Muller on two hashed uniforms.
+float HashNormal(uint64_t seed, uint32_t a, uint32_t b) {
+  const uint32_t s = Hash(static_cast<uint32_t>(seed) ^ Hash(static_cast<uint32_t>(seed >> 32)));
+  const uint32_t h1 = Hash(static_cast<int32_t>(a), static_cast<int32_t>(b), s);
+  const uint32_t h2 = Hash(h1 ^ 0x9e3779b9u);
+  const float u1 = (static_cast<float>(h1 >> 8) + 0.5f) * (1.0f / 16777216.0f);
+  const float u2 = static_cast<float>(h2 >> 8) * (1.0f / 16777216.0f);
+  return std::sqrt(-2.0f * std::log(u1)) * std::cos(2.0f * static_cast<float>(M_PI) * u2);
+}
+
+float SrgbEncode(float linear) {
+  linear = std::clamp(linear, 0.0f, 1.0f);
+  return linear <= 0.0031308f ? 12.92f * linear : 1.055f * std::pow(linear, 1.0f / 2.4f) - 0.055f;
+}
+
+// Offset along the normal for rays leaving a surface, so they do not hit it again.
+constexpr float kSurfaceOffset = 1e-3f;
+
+}  // namespace
+
+void ViewRenderOptions::Check() const {
+  if (!(outdoor_exposure > 0) || !(indoor_brightness > 0) || !(shot_noise >= 0) || !(read_noise >= 0)) {
+    throw std::invalid_argument("ViewRenderOptions: out of range");
+  }
+}
+
+ViewRenderer::ViewRenderer(const Scene& scene, const render::RayCaster& caster, const ViewRenderOptions& options)
+    : scene_(scene), caster_(caster), options_(options), sun_(scene.lighting.sun_direction.normalized().cast<float>()) {
+  options.Check();
+}
+
+float ViewRenderer::Exposure(bool indoor) const {
+  if (!indoor) return options_.outdoor_exposure;
+  return options_.outdoor_exposure * options_.indoor_brightness / std::max(scene_.lighting.interior_level, 1e-3f);
+}
+
+Rgb ViewRenderer::Albedo(int face, float u, float v) const {
+  const geom::Mesh& mesh = scene_.mesh;
+  const Eigen::Vector3i& t = mesh.triangles[face];
+  const Eigen::Vector2f uv = (1.0f - u - v) * mesh.uvs[t[0]] + u * mesh.uvs[t[1]] + v * mesh.uvs[t[2]];
+  return Evaluate(scene_.materials[mesh.material_ids[face]], uv);
+}
+
+Rgb ViewRenderer::Sky(const Eigen::Vector3f& direction) const {
+  const Lighting& light = scene_.lighting;
+  // Brighter towards the horizon, as a clear sky is.
+  const float up = std::clamp(direction.z(), 0.0f, 1.0f);
+  return light.sky_color * (light.sky_intensity * (1.6f - 0.8f * up));
+}
+
+Rgb ViewRenderer::Radiance(int face, float u, float v, const Eigen::Vector3f& ray_direction, bool shadowed) const {
+  const Material& material = scene_.materials[scene_.mesh.material_ids[face]];
+  const Rgb albedo = Albedo(face, u, v);
+  if (material.emissive) return albedo;
+  Eigen::Vector3f n = scene_.mesh.FaceNormal(face).cast<float>();
+  if (n.dot(ray_direction) > 0) n = -n;
+  const Lighting& light = scene_.lighting;
+  // Hemisphere ambient: surfaces facing up see more sky.
+  const float sky_share = 0.5f + 0.5f * n.z();
+  Rgb irradiance = light.sky_color * (light.sky_intensity * (0.35f + 0.65f * sky_share));
+  if ((scene_.face_labels[face] & kIndoor) != 0) {
+    irradiance *= light.interior_level;
+  } else if (!shadowed) {
+    irradiance += light.sun_color * (light.sun_intensity * std::max(0.0f, n.dot(sun_)));
+  }
+  return albedo.cwiseProduct(irradiance);
+}
+
+std::vector<uint8_t> ViewRenderer::SunShadows(std::span<const Eigen::Vector3f> points,
+                                              std::span<const uint8_t> needed) const {
+  std::vector<render::Ray> rays(points.size());
+  for (size_t i = 0; i < points.size(); ++i) {
+    if (needed[i] == 0) {
+      rays[i].t_near = 1.0f;  // an empty segment: reported as not occluded
+      rays[i].t_far = 0.0f;
+      continue;
+    }
+    rays[i].origin = points[i] + kSurfaceOffset * sun_;
+    rays[i].direction = sun_;
+  }
+  std::vector<uint8_t> occluded(points.size(), 0);
+  caster_.Occluded(rays, occluded);
+  for (size_t i = 0; i < points.size(); ++i) occluded[i] &= needed[i];
+  return occluded;
+}
+
+geom::Rgb8 ViewRenderer::ToSrgb8(const Rgb& exposed) {
+  geom::Rgb8 out;
+  for (int c = 0; c < 3; ++c) out[c] = static_cast<uint8_t>(std::lround(255.0f * SrgbEncode(exposed[c])));
+  return out;
+}
+
+RenderedView ViewRenderer::Render(const CapturedView& view, uint64_t seed) const {
+  const render::Image<Eigen::Vector3f> directions = render::CameraRayDirections(view.camera);
+  const render::Image<render::Hit> hits = render::CastCameraHits(caster_, directions, view.cam_from_world);
+  const int w = hits.width, h = hits.height;
+  const size_t n = hits.size();
+  const Eigen::Quaternionf world_from_cam = view.cam_from_world.rotation.conjugate().cast<float>();
+  const Eigen::Vector3f centre = view.cam_from_world.Origin().cast<float>();
+
+  std::vector<Eigen::Vector3f> points(n);
+  std::vector<uint8_t> needs_shadow(n, 0);
+  for (size_t i = 0; i < n; ++i) {
+    const render::Hit& hit = hits.pixels[i];
+    if (!hit.valid()) continue;
+    const Eigen::Vector3f dir = world_from_cam * directions.pixels[i];
+    points[i] = centre + hit.t * dir;
+    needs_shadow[i] = options_.shadows && (scene_.face_labels[hit.prim_id] & kIndoor) == 0;
+  }
+  const std::vector<uint8_t> shadowed = SunShadows(points, needs_shadow);
+
+  RenderedView out;
+  out.rgb = render::Image<geom::Rgb8>(w, h, geom::Rgb8{0, 0, 0});
+  out.depth = render::Image<float>(w, h, std::numeric_limits<float>::infinity());
+  out.face_id = render::Image<int32_t>(w, h, -1);
+  const float exposure = Exposure(view.indoor);
+  const float gain = exposure / options_.outdoor_exposure;
+  const uint32_t view_key = Hash(static_cast<uint32_t>(std::hash<std::string>{}(view.name)));
+  for (size_t i = 0; i < n; ++i) {
+    const render::Hit& hit = hits.pixels[i];
+    const Eigen::Vector3f dir = world_from_cam * directions.pixels[i];
+    Rgb radiance;
+    if (hit.valid()) {
+      radiance = Radiance(static_cast<int>(hit.prim_id), hit.u, hit.v, dir, shadowed[i] != 0);
+      out.depth.pixels[i] = hit.t * directions.pixels[i].z();
+      out.face_id.pixels[i] = static_cast<int32_t>(hit.prim_id);
+    } else {
+      radiance = Sky(dir);
+    }
+    Rgb value = exposure * radiance;
+    for (int c = 0; c < 3; ++c) {
+      const float signal = std::max(value[c], 0.0f);
+      const float sigma = std::sqrt(options_.shot_noise * options_.shot_noise * signal * gain +
+                                    options_.read_noise * options_.read_noise * gain * gain);
+      value[c] += sigma * HashNormal(seed, view_key, static_cast<uint32_t>(i * 3 + c));
+    }
+    out.rgb.pixels[i] = ToSrgb8(value);
+  }
+  return out;
+}
+
+}  // namespace scanmerge::sim
