@@ -17,6 +17,7 @@ int CommandRegistry::Run() const {
 
 void RegisterCommands(CLI::App& app, CommandRegistry* registry) {
   RegisterInfoCommand(app, registry);
+  RegisterSimCommands(app, registry);
   RegisterStageCommands(app, registry);
 }
 

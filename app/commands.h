@@ -21,6 +21,7 @@ void RegisterCommands(CLI::App& app, CommandRegistry* registry);
 
 // One file per command group.
 void RegisterInfoCommand(CLI::App& app, CommandRegistry* registry);
+void RegisterSimCommands(CLI::App& app, CommandRegistry* registry);
 void RegisterStageCommands(CLI::App& app, CommandRegistry* registry);
 
 }  // namespace scanmerge::app

@@ -1,5 +1,7 @@
 // The scanmerge command line: one subcommand per pipeline stage (DESIGN.md), plus `info`, `run`,
 // `demo`. Bad input surfaces as scanmerge::Error: one line on stderr and exit code 2.
+#include <malloc.h>
+
 #include <cstdio>
 #include <exception>
 #include <string>
@@ -12,6 +14,10 @@
 #include "geom/error.h"
 
 int main(int argc, char** argv) {
+  // Stages allocate and free image-sized buffers in loops; on VMs where a fresh page costs ~10 us to
+  // fault in, glibc returning them to the system each time doubles the run time. Keep them instead.
+  mallopt(M_MMAP_THRESHOLD, 256 << 20);
+  mallopt(M_TRIM_THRESHOLD, 1 << 30);
   CLI::App app{"scanmerge: plan laser scans from SfM and merge them with the images"};
   app.set_version_flag("--version", std::string("scanmerge ") + SCANMERGE_VERSION);
   app.require_subcommand(1);

@@ -14,7 +14,6 @@ struct PendingStage {
 };
 
 constexpr PendingStage kPendingStages[] = {
-    {"sim", "write a synthetic workspace with ground truth"},
     {"mesh", "surface mesh from the SfM points"},
     {"plan", "plan laser-scan stations from the SfM mesh"},
     {"synth", "synthesize cube maps and aerial views from the laser points"},
@@ -24,7 +23,6 @@ constexpr PendingStage kPendingStages[] = {
     {"eval", "evaluate as the paper does"},
     {"export", "export glTF, PLY, COLMAP and MeshLab files"},
     {"run", "run every stage whose inputs changed"},
-    {"demo", "run the whole pipeline on the built-in synthetic scene"},
 };
 
 }  // namespace

@@ -2,4 +2,4 @@
 # (DESIGN.md lists geom and render only; simulating SfM from rendered images needs a feature detector).
 scanmerge_library(sim
   PUBLIC_DEPS scanmerge::geom scanmerge::render nlohmann_json::nlohmann_json
-  PRIVATE_DEPS opencv_core opencv_features2d)
+  PRIVATE_DEPS opencv_core opencv_features2d spdlog::spdlog fmt::fmt)

@@ -19,7 +19,6 @@ namespace {
 
 constexpr int kDescriptorSize = 128;
 constexpr int kCoarseFactor = 8;   // coarse depth maps for pair selection
-constexpr int kGridCell = 16;      // px, keypoint buckets for guided matching
 constexpr int kOverlapSamples = 100;
 
 using Descriptors = Eigen::Matrix<float, kDescriptorSize, Eigen::Dynamic>;
@@ -38,9 +37,6 @@ struct ImageData {
   std::vector<Feature> features;
   Descriptors descriptors;
   render::Image<float> coarse_depth;
-  // Keypoint indices bucketed by kGridCell x kGridCell cells, row-major.
-  int grid_cols = 0, grid_rows = 0;
-  std::vector<std::vector<int>> grid;
 };
 
 struct Match {
@@ -93,59 +89,52 @@ double LineDistance(const Eigen::Vector3d& line, const Eigen::Vector2d& xy) {
   return std::abs(line.x() * xy.x() + line.y() * xy.y() + line.z()) / std::hypot(line.x(), line.y());
 }
 
-// Keypoints of `image` within `band` px of the line (a, b, c).
-void CandidatesNearLine(const ImageData& image, const Eigen::Vector3d& line, double band, std::vector<int>* out) {
-  out->clear();
-  const double norm = std::hypot(line.x(), line.y());
-  if (norm < 1e-12) return;
-  const double a = line.x() / norm, b = line.y() / norm, c = line.z() / norm;
-  const double reach = band + kGridCell * 0.7072;  // a cell's half diagonal
-  for (int gy = 0; gy < image.grid_rows; ++gy) {
-    const double cy = (gy + 0.5) * kGridCell;
-    // Cells whose centre is within `reach` of the line; scan only the x range the band spans in this row.
-    int x_lo = 0, x_hi = image.grid_cols - 1;
-    if (std::abs(a) > 1e-9) {
-      const double x0 = (-(b * cy + c) - reach) / a, x1 = (-(b * cy + c) + reach) / a;
-      x_lo = std::max(0, static_cast<int>(std::floor(std::min(x0, x1) / kGridCell)) - 1);
-      x_hi = std::min(image.grid_cols - 1, static_cast<int>(std::floor(std::max(x0, x1) / kGridCell)) + 1);
-    }
-    for (int gx = x_lo; gx <= x_hi; ++gx) {
-      const double cx = (gx + 0.5) * kGridCell;
-      if (std::abs(a * cx + b * cy + c) > reach) continue;
-      for (int k : image.grid[gy * image.grid_cols + gx]) {
-        const Eigen::Vector2d& xy = image.features[k].xy;
-        if (std::abs(a * xy.x() + b * xy.y() + c) <= band) out->push_back(k);
-      }
-    }
-  }
-}
-
-// For each feature of `from`, its match in `to` by the ratio test among the epipolar candidates; -1 when
-// none passes.
-std::vector<int> GuidedMatches(const ImageData& from, const ImageData& to, const Eigen::Matrix3d& f_to_from,
-                               const SfmSimulatorOptions& options) {
-  std::vector<int> best(from.features.size(), -1);
-  std::vector<int> candidates;
-  for (size_t i = 0; i < from.features.size(); ++i) {
-    const Eigen::Vector3d line = f_to_from * from.features[i].xy.homogeneous();
-    CandidatesNearLine(to, line, options.epipolar_threshold, &candidates);
-    float d1 = std::numeric_limits<float>::infinity(), d2 = d1;
+// Mutual nearest neighbours by descriptor distance that pass Lowe's ratio test both ways, from one
+// matrix product: |a - b|^2 = |a|^2 + |b|^2 - 2 a.b. Exhaustive, so the ratio test sees every feature
+// of the other image, as real matching does; returns pairs (feature of a, feature of b).
+std::vector<std::pair<int, int>> MutualRatioMatches(const ImageData& a, const ImageData& b, double ratio) {
+  const Eigen::Index na = a.descriptors.cols(), nb = b.descriptors.cols();
+  std::vector<std::pair<int, int>> matches;
+  if (na < 2 || nb < 2) return matches;
+  Eigen::MatrixXf d2 = -2.0f * (a.descriptors.transpose() * b.descriptors);
+  d2.colwise() += a.descriptors.colwise().squaredNorm().transpose();
+  d2.rowwise() += b.descriptors.colwise().squaredNorm();
+  const float ratio2 = static_cast<float>(ratio * ratio);
+  // Best and second best of each column (features of b against all of a).
+  std::vector<int> best_of_b(nb, -1);
+  for (Eigen::Index j = 0; j < nb; ++j) {
+    float d1 = std::numeric_limits<float>::infinity(), dd2 = d1;
     int arg = -1;
-    for (int k : candidates) {
-      const float d = (from.descriptors.col(i) - to.descriptors.col(k)).norm();
-      if (d < d1 || (d == d1 && k < arg)) {
-        d2 = d1;
+    for (Eigen::Index i = 0; i < na; ++i) {
+      const float d = d2(i, j);
+      if (d < d1) {
+        dd2 = d1;
         d1 = d;
-        arg = k;
-      } else if (d < d2) {
-        d2 = d;
+        arg = static_cast<int>(i);
+      } else if (d < dd2) {
+        dd2 = d;
       }
     }
-    if (arg < 0) continue;
-    const bool pass = std::isfinite(d2) ? d1 < options.ratio * d2 : d1 < options.max_descriptor_distance;
-    if (pass) best[i] = arg;
+    if (d1 < ratio2 * dd2) best_of_b[j] = arg;
   }
-  return best;
+  for (Eigen::Index i = 0; i < na; ++i) {
+    float d1 = std::numeric_limits<float>::infinity(), dd2 = d1;
+    int arg = -1;
+    for (Eigen::Index j = 0; j < nb; ++j) {
+      const float d = d2(i, j);
+      if (d < d1) {
+        dd2 = d1;
+        d1 = d;
+        arg = static_cast<int>(j);
+      } else if (d < dd2) {
+        dd2 = d;
+      }
+    }
+    if (arg >= 0 && d1 < ratio2 * dd2 && best_of_b[arg] == static_cast<int>(i)) {
+      matches.push_back({static_cast<int>(i), arg});
+    }
+  }
+  return matches;
 }
 
 // Whether features fa (in a) and fb (in b) see the same surface point.
@@ -229,10 +218,10 @@ double ReprojectionError(const Observation& o, const std::vector<geom::Rigid3>& 
 }  // namespace
 
 void SfmSimulatorOptions::Check() const {
-  if (max_features <= 0 || !(ratio > 0 && ratio <= 1) || !(epipolar_threshold > 0) || !(correct_tolerance > 0) ||
+  if (max_features <= 0 || !(contrast_threshold > 0) || !(ratio > 0 && ratio <= 1) || !(epipolar_threshold > 0) || !(correct_tolerance > 0) ||
       !(min_overlap >= 0 && min_overlap <= 1) || max_pairs_per_image <= 0 || !(pixel_noise >= 0) ||
       !(max_reprojection_error > 0) || !(min_triangulation_angle_deg >= 0) || threads < 0 ||
-      !(max_descriptor_distance > 0)) {
+      min_pair_inliers < 0) {
     throw std::invalid_argument("SfmSimulatorOptions: out of range");
   }
 }
@@ -247,7 +236,7 @@ SfmSimulator::SfmSimulator(const SfmSimulatorOptions& options) : impl_(std::make
   options.Check();
   impl_->options = options;
   if (impl_->options.threads == 0) impl_->options.threads = std::max(1u, std::thread::hardware_concurrency());
-  impl_->sift = cv::SIFT::create(options.max_features);
+  impl_->sift = cv::SIFT::create(options.max_features, 3, options.contrast_threshold);
 }
 
 SfmSimulator::~SfmSimulator() = default;
@@ -299,14 +288,6 @@ void SfmSimulator::AddImage(const CapturedView& view, const RenderedView& render
       data.coarse_depth(x, y) = rendered.depth(std::min(w - 1, x * kCoarseFactor + kCoarseFactor / 2),
                                                std::min(h - 1, y * kCoarseFactor + kCoarseFactor / 2));
     }
-  }
-  data.grid_cols = (w + kGridCell - 1) / kGridCell;
-  data.grid_rows = (h + kGridCell - 1) / kGridCell;
-  data.grid.assign(static_cast<size_t>(data.grid_cols) * data.grid_rows, {});
-  for (size_t k = 0; k < data.features.size(); ++k) {
-    const int gx = std::clamp(static_cast<int>(data.features[k].xy.x() / kGridCell), 0, data.grid_cols - 1);
-    const int gy = std::clamp(static_cast<int>(data.features[k].xy.y() / kGridCell), 0, data.grid_rows - 1);
-    data.grid[gy * data.grid_cols + gx].push_back(static_cast<int>(k));
   }
   impl_->images.push_back(std::move(data));
 }
@@ -374,23 +355,30 @@ SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
     const ImageData& a = images[pairs[p].first];
     const ImageData& b = images[pairs[p].second];
     const Eigen::Matrix3d f_ba = FundamentalMatrix(a.view, b.view);  // x_b^T F x_a = 0
-    const std::vector<int> ab = GuidedMatches(a, b, f_ba, options);
-    const std::vector<int> ba = GuidedMatches(b, a, f_ba.transpose(), options);
+    // Images from one station share their centre: no epipolar geometry, a homography maps one onto the
+    // other (COLMAP verifies such panoramic pairs the same way).
+    const bool panoramic = (a.view.cam_from_world.Origin() - b.view.cam_from_world.Origin()).norm() < 1e-6;
+    const Eigen::Matrix3d h_ba = b.view.camera.CalibrationMatrix() *
+                                 (b.view.cam_from_world.rotation * a.view.cam_from_world.rotation.conjugate())
+                                     .toRotationMatrix() *
+                                 a.view.camera.CalibrationMatrix().inverse();
     PairMatches& out = pair_matches[p];
     out.image_a = pairs[p].first;
     out.image_b = pairs[p].second;
-    for (size_t i = 0; i < ab.size(); ++i) {
-      const int k = ab[i];
-      if (k < 0 || ba[k] != static_cast<int>(i)) continue;
-      ++out.num_candidates;
+    const auto candidates = MutualRatioMatches(a, b, options.ratio);
+    out.num_candidates = candidates.size();
+    for (const auto& [i, k] : candidates) {
       const Feature& fa = a.features[i];
       const Feature& fb = b.features[k];
       const bool correct = SamePoint(a, fa, b, fb, options.correct_tolerance);
-      const double d = std::max(LineDistance(f_ba * fa.xy.homogeneous(), fb.xy),
-                                LineDistance(f_ba.transpose() * fb.xy.homogeneous(), fa.xy));
+      const double d = panoramic ? ((h_ba * fa.xy.homogeneous()).hnormalized() - fb.xy).norm()
+                                 : std::max(LineDistance(f_ba * fa.xy.homogeneous(), fb.xy),
+                                            LineDistance(f_ba.transpose() * fb.xy.homogeneous(), fa.xy));
       const bool verified = options.keep_wrong_matches ? d <= options.epipolar_threshold : correct;
-      if (verified) out.matches.push_back({static_cast<int>(i), k, correct});
+      if (verified) out.matches.push_back({i, k, correct});
     }
+    // As COLMAP's two-view verification, a pair with too few inliers is no pair.
+    if (static_cast<int>(out.matches.size()) < options.min_pair_inliers) out.matches.clear();
   });
 
   // 3. Tracks: connected features, at most one per image (the lowest feature id wins a conflict).

@@ -3,9 +3,7 @@
 // rendered depth; overlapping image pairs are matched (ratio test, mutual check) and "geometrically
 // verified" against the true epipolar geometry, which keeps the wrong matches that real RANSAC keeps too
 // (those near the epipolar line, as on repeated bricks). Tracks are chained and triangulated from the
-// drifted SfM poses (sim/sfm_error.h) with pixel noise. Matching is guided (as COLMAP's guided matching):
-// each keypoint is compared only with the keypoints of the other image within the epipolar band, which
-// keeps the cost near linear and is the same test geometric verification would apply. Low-texture surfaces give few keypoints, so they
+// drifted SfM poses (sim/sfm_error.h) with pixel noise. Low-texture surfaces give few keypoints, so they
 // end up with few, noisy points by themselves.
 #pragma once
 
@@ -24,12 +22,13 @@ namespace scanmerge::sim {
 
 struct SfmSimulatorOptions {
   int max_features = 2000;              // SIFT keypoints per image, strongest first
-  double ratio = 0.8;                   // Lowe's ratio test among the candidates
-  double max_descriptor_distance = 300; // L2, for a match with a single candidate (descriptors have norm 512)
+  double contrast_threshold = 0.02;     // SIFT's (OpenCV default 0.04): renders are cleaner than photos
+  double ratio = 0.8;                   // Lowe's ratio test
+  int min_pair_inliers = 15;            // verified matches a pair needs to count (COLMAP's default)
   double epipolar_threshold = 4.0;      // px: matches farther from the true epipolar line are rejected
   double correct_tolerance = 3.0;       // px: a match is right when it lands this close to the true point
-  double min_overlap = 0.1;             // share of A's features visible in B for the pair to be matched
-  int max_pairs_per_image = 24;         // the most-overlapping partners of each image
+  double min_overlap = 0.2;             // share of A's features visible in B for the pair to be matched
+  int max_pairs_per_image = 12;         // the most-overlapping partners of each image
   double pixel_noise = 0.5;             // px, sigma of the noise on each observation
   bool noise_scales_with_feature_size = true;  // sigma * (keypoint size / 4 px): blobs localize worse
   bool keep_wrong_matches = true;       // false: verified with the true point instead of the epipolar line

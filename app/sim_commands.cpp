@@ -1,0 +1,161 @@
+// `scanmerge sim` (a synthetic workspace with ground truth), `scanmerge scan` (laser scans simulated in
+// it) and `scanmerge demo` (the pipeline on the built-in scene, as far as it is built).
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <string>
+
+#include <nlohmann/json.hpp>
+#include <spdlog/spdlog.h>
+
+#include "app/commands.h"
+#include "geom/error.h"
+#include "sim/world.h"
+
+namespace scanmerge::app {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Where the scene recipes live: --assets, else $SCANMERGE_ASSETS, else the source tree it was built from.
+fs::path AssetsDir(const std::string& flag) {
+  if (!flag.empty()) return flag;
+  if (const char* env = std::getenv("SCANMERGE_ASSETS")) return env;
+  return SCANMERGE_ASSETS_DIR;
+}
+
+std::vector<int> ParseStationList(const std::string& text) {
+  std::vector<int> ids;
+  size_t start = 0;
+  while (start < text.size()) {
+    size_t end = text.find(',', start);
+    if (end == std::string::npos) end = text.size();
+    const std::string item = text.substr(start, end - start);
+    try {
+      size_t used = 0;
+      const int id = std::stoi(item, &used);
+      if (used != item.size() || id < 0) throw std::invalid_argument(item);
+      ids.push_back(id);
+    } catch (const std::exception&) {
+      throw Error("", "--stations", "expected station ids like 3,7,12, got \"" + item + "\"");
+    }
+    start = end + 1;
+  }
+  return ids;
+}
+
+// The first outdoor and the first indoor station of truth/stations.json: a fixed stand-in until `plan` exists.
+std::vector<int> FirstOutdoorAndIndoor(const fs::path& workspace) {
+  const fs::path path = workspace / "truth" / "stations.json";
+  std::ifstream in(path);
+  if (!in) throw Error(path.string(), "", "cannot open (is this a `scanmerge sim` workspace?)");
+  const nlohmann::json stations = nlohmann::json::parse(in, nullptr, false);
+  if (stations.is_discarded() || !stations.is_array()) throw Error(path.string(), "", "malformed station list");
+  int outdoor = -1, indoor = -1;
+  for (const auto& s : stations) {
+    const bool is_indoor = s.value("indoor", false);
+    int& slot = is_indoor ? indoor : outdoor;
+    if (slot < 0) slot = s.value("id", -1);
+  }
+  std::vector<int> ids;
+  for (int id : {outdoor, indoor}) {
+    if (id >= 0) ids.push_back(id);
+  }
+  return ids;
+}
+
+struct SimArgs {
+  std::string scale = "tiny";
+  std::string scene = "temple";
+  uint64_t seed = 1;
+  std::string out;
+  int max_stations = 0;
+  bool no_aerial = false;
+  std::string assets;
+};
+
+void PrintSummary(const sim::WorldSummary& s, const fs::path& workspace) {
+  std::printf(
+      "workspace %s\n  %zu triangles, %d ground stations (%d indoor), %d images\n"
+      "  SfM: %zu features, %zu pairs, %zu verified matches (%zu wrong), %zu points, track length %.2f, "
+      "noise %.2f px\n  truth: %zu dense ground-truth points\n",
+      workspace.c_str(), s.num_triangles, s.num_ground_stations, s.num_indoor_stations, s.num_images, s.sfm.num_features,
+      s.sfm.num_pairs, s.sfm.num_verified, s.sfm.num_wrong_verified, s.sfm.num_points, s.sfm.mean_track_length,
+      s.sfm.noise_estimate, s.num_gt_points);
+}
+
+}  // namespace
+
+void RegisterSimCommands(CLI::App& app, CommandRegistry* registry) {
+  auto sim_args = std::make_shared<SimArgs>();
+  CLI::App* sim = app.add_subcommand("sim", "write a synthetic workspace (images, SfM model, ground truth)");
+  sim->add_option("--scene", sim_args->scene, "procedural scene")->capture_default_str();
+  sim->add_option("--scale", sim_args->scale, "tiny, small (the demo) or paper")->capture_default_str();
+  sim->add_option("--seed", sim_args->seed, "seed: the same seed writes the same bytes")->capture_default_str();
+  sim->add_option("--out", sim_args->out, "new workspace folder")->required();
+  sim->add_option("--max-stations", sim_args->max_stations, "keep only n ground stations (0: all)");
+  sim->add_flag("--no-aerial", sim_args->no_aerial, "no aerial images");
+  sim->add_option("--assets", sim_args->assets, "assets folder (default: the source tree's)");
+  registry->Add(sim, [sim_args] {
+    sim::WorldOptions options;
+    options.scene = sim_args->scene;
+    options.scale = sim_args->scale;
+    options.seed = sim_args->seed;
+    options.max_stations = sim_args->max_stations;
+    options.aerial = !sim_args->no_aerial;
+    options.assets_dir = AssetsDir(sim_args->assets);
+    PrintSummary(sim::SimulateWorkspace(options, sim_args->out), sim_args->out);
+    return 0;
+  });
+
+  struct ScanArgs {
+    std::string workspace, stations, assets;
+    double step = 0.0;
+  };
+  auto scan_args = std::make_shared<ScanArgs>();
+  CLI::App* scan = app.add_subcommand("scan", "simulate laser scans at ground stations of a synthetic workspace");
+  scan->add_option("--workspace", scan_args->workspace, "workspace written by `scanmerge sim`")->required();
+  scan->add_option("--stations", scan_args->stations, "station ids, e.g. 3,7,12")->required();
+  scan->add_option("--step", scan_args->step, "angular step in degrees (default: the scale's)");
+  scan->add_option("--assets", scan_args->assets, "assets folder (default: the source tree's)");
+  registry->Add(scan, [scan_args] {
+    sim::ScanSimulationOptions options;
+    options.stations = ParseStationList(scan_args->stations);
+    options.angular_step_deg = scan_args->step;
+    sim::SimulateScans(scan_args->workspace, AssetsDir(scan_args->assets), options);
+    return 0;
+  });
+
+  struct DemoArgs {
+    std::string workspace, scale = "small", assets;
+  };
+  auto demo_args = std::make_shared<DemoArgs>();
+  CLI::App* demo = app.add_subcommand("demo", "run the pipeline on the built-in synthetic scene, as far as it is built");
+  demo->add_option("--workspace", demo_args->workspace, "new workspace folder")->required();
+  demo->add_option("--scale", demo_args->scale, "tiny, small or paper")->capture_default_str();
+  demo->add_option("--assets", demo_args->assets, "assets folder (default: the source tree's)");
+  registry->Add(demo, [demo_args] {
+    const fs::path ws = demo_args->workspace;
+    const fs::path assets = AssetsDir(demo_args->assets);
+    std::printf("demo 1/2: sim --scale %s\n", demo_args->scale.c_str());
+    sim::WorldOptions options;
+    options.scale = demo_args->scale;
+    options.assets_dir = assets;
+    PrintSummary(sim::SimulateWorkspace(options, ws), ws);
+    // Until `plan` exists the scans stand at a fixed pick, and the demo says so.
+    sim::ScanSimulationOptions scans;
+    scans.stations = FirstOutdoorAndIndoor(ws);
+    std::printf("demo 2/2: scan at stations");
+    for (int id : scans.stations) std::printf(" %d", id);
+    std::printf(" (the first outdoor and indoor station: `plan` is not built yet)\n");
+    sim::SimulateScans(ws, assets, scans);
+    std::printf(
+        "demo: not built yet, so not run: mesh, plan, synth, match, register, merge, eval, export.\n"
+        "demo: the workspace is %s (images/, sparse/, scans/, truth/)\n",
+        ws.c_str());
+    return 0;
+  });
+}
+
+}  // namespace scanmerge::app
