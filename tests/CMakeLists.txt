@@ -24,7 +24,9 @@ foreach(source ${test_sources})
   endif()
   target_link_libraries(${target} PRIVATE GTest::gtest GTest::gtest_main GTest::gmock)
   add_test(NAME ${module}/${name} COMMAND ${target})
-  set_tests_properties(${module}/${name} PROPERTIES WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR})
+  # Huge pages for malloc, as scanmerge.sh sets them: the image loops fault in far fewer pages.
+  set_tests_properties(${module}/${name} PROPERTIES WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
+    ENVIRONMENT "GLIBC_TUNABLES=glibc.malloc.hugetlb=1")
   if(name MATCHES "_slow_test$")
     set_tests_properties(${module}/${name} PROPERTIES LABELS slow)
   endif()
