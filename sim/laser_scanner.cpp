@@ -69,7 +69,9 @@ geom::Scan SimulateScan(const ViewRenderer& renderer, const geom::Rigid3& world_
         render::Ray& ray = rays[static_cast<size_t>(c - c0) * rows + r];
         ray.origin = origin;
         ray.direction = rotation * Eigen::Vector3f(cos_el[r] * ca, cos_el[r] * sa, sin_el[r]);
-        ray.t_near = static_cast<float>(options.min_range);
+        // From 0, not min_range: a surface inside the minimum range still stops the beam (its
+        // return is dropped below); starting at min_range would let the beam pass through it.
+        ray.t_near = 0.0f;
         ray.t_far = static_cast<float>(options.max_range);
       }
     }
@@ -77,14 +79,14 @@ geom::Scan SimulateScan(const ViewRenderer& renderer, const geom::Rigid3& world_
     points.assign(n, Eigen::Vector3f::Zero());
     needs_shadow.assign(n, 0);
     for (size_t i = 0; i < n; ++i) {
-      if (!hits[i].valid()) continue;
+      if (!hits[i].valid() || hits[i].t < options.min_range) continue;
       points[i] = rays[i].origin + hits[i].t * rays[i].direction;
       needs_shadow[i] = (renderer.scene().face_labels[hits[i].prim_id] & kIndoor) == 0;
     }
     const std::vector<uint8_t> shadowed = renderer.SunShadows(points, needs_shadow);
     for (size_t i = 0; i < n; ++i) {
       const render::Hit& hit = hits[i];
-      if (!hit.valid()) continue;
+      if (!hit.valid() || hit.t < options.min_range) continue;
       const int c = c0 + static_cast<int>(i / rows);
       const int r = static_cast<int>(i % rows);
       const double range = hit.t;
@@ -113,8 +115,10 @@ geom::Rigid3 PerturbPrior(const geom::Rigid3& pose, const PriorPoseOptions& opti
   const double heading = std::atan2(x_axis.y(), x_axis.x()) + options.heading_sigma_deg * kDeg * normal(rng);
   geom::Rigid3 prior;
   prior.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(heading, Eigen::Vector3d::UnitZ()));
-  prior.translation = pose.translation + Eigen::Vector3d(options.position_sigma * normal(rng),
-                                                         options.position_sigma * normal(rng), 0.0);
+  // One draw per statement: the order of evaluation of function arguments is unspecified.
+  const double dx = options.position_sigma * normal(rng);
+  const double dy = options.position_sigma * normal(rng);
+  prior.translation = pose.translation + Eigen::Vector3d(dx, dy, 0.0);
   return prior;
 }
 

@@ -14,7 +14,8 @@ constexpr int kWavesPerComponent = 3;
 
 Eigen::Vector3d RandomUnit(std::mt19937_64& rng) {
   std::normal_distribution<double> n(0.0, 1.0);
-  Eigen::Vector3d v(n(rng), n(rng), n(rng));
+  Eigen::Vector3d v;
+  for (int k = 0; k < 3; ++k) v[k] = n(rng);  // in order: argument evaluation order is unspecified
   return v.normalized();
 }
 

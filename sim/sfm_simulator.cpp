@@ -269,7 +269,22 @@ void SfmSimulator::AddImage(const CapturedView& view, const RenderedView& render
     f.size = keypoints[k].size;
     const int px = std::clamp(static_cast<int>(std::lround(keypoints[k].pt.x)), 0, w - 1);
     const int py = std::clamp(static_cast<int>(std::lround(keypoints[k].pt.y)), 0, h - 1);
-    const float depth = rendered.depth(px, py);
+    // The z-depth under the keypoint's sub-pixel position: inverse depth is linear in the image over
+    // a plane, so interpolating it between the four pixel centres around the keypoint is exact on
+    // planar faces; where those straddle the sky or a depth edge, the nearest pixel's depth.
+    float depth = rendered.depth(px, py);
+    if (w > 1 && h > 1) {
+      const int x0 = std::clamp(static_cast<int>(std::floor(keypoints[k].pt.x)), 0, w - 2);
+      const int y0 = std::clamp(static_cast<int>(std::floor(keypoints[k].pt.y)), 0, h - 2);
+      const float tx = std::clamp(keypoints[k].pt.x - x0, 0.0f, 1.0f);
+      const float ty = std::clamp(keypoints[k].pt.y - y0, 0.0f, 1.0f);
+      const float d00 = rendered.depth(x0, y0), d10 = rendered.depth(x0 + 1, y0);
+      const float d01 = rendered.depth(x0, y0 + 1), d11 = rendered.depth(x0 + 1, y0 + 1);
+      const float lo = std::min({d00, d10, d01, d11}), hi = std::max({d00, d10, d01, d11});
+      if (std::isfinite(hi) && hi <= 1.05f * lo) {
+        depth = 1.0f / ((1 - ty) * ((1 - tx) / d00 + tx / d10) + ty * ((1 - tx) / d01 + tx / d11));
+      }
+    }
     f.color = rendered.rgb(px, py);
     f.face = rendered.face_id(px, py);
     if (std::isfinite(depth)) {
@@ -385,18 +400,20 @@ SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
   std::vector<uint32_t> offset(n + 1, 0);
   for (int i = 0; i < n; ++i) offset[i + 1] = offset[i] + static_cast<uint32_t>(images[i].features.size());
   UnionFind sets(offset[n]);
+  std::vector<uint8_t> matched(offset[n], 0);
   for (const PairMatches& pm : pair_matches) {
     summary.num_matches += pm.num_candidates;
     summary.num_verified += pm.matches.size();
     for (const Match& m : pm.matches) {
       summary.num_wrong_verified += !m.correct;
       sets.Union(offset[pm.image_a] + m.a, offset[pm.image_b] + m.b);
+      matched[offset[pm.image_a] + m.a] = matched[offset[pm.image_b] + m.b] = 1;
     }
   }
+  // Only matched features: a singleton is no track, and one map entry per feature is heavy.
   std::map<uint32_t, std::vector<uint32_t>> tracks;
   for (uint32_t id = 0; id < offset[n]; ++id) {
-    const uint32_t root = sets.Find(id);
-    if (root != id || sets.parent.size() > 0) tracks[root].push_back(id);
+    if (matched[id]) tracks[sets.Find(id)].push_back(id);
   }
 
   // 4. Observations and triangulation from the SfM poses.
@@ -447,12 +464,23 @@ SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
                                             (f.world - canonical->world).norm() <=
                                                 depth * options.correct_tolerance / image.view.camera.FocalX());
       if (&f == canonical) Project(image.view, canonical->world, &xy, &depth);
+      // Verified with the true points, a track can still chain two features that are each within
+      // the tolerance of a third but not of each other; without wrong matches, such a feature is
+      // left out of the track rather than observed where it is.
+      if (!same && !options.keep_wrong_matches) {
+        o.image = -1;
+        continue;
+      }
       consistent &= same;
       const double sigma = options.pixel_noise * (options.noise_scales_with_feature_size
                                                       ? std::clamp(f.size / 4.0, 0.5, 4.0)
                                                       : 1.0);
-      o.xy = (same ? xy : f.xy) + sigma * Eigen::Vector2d(normal(rng), normal(rng));
+      const double nx = normal(rng);  // in order: argument evaluation order is unspecified
+      const double ny = normal(rng);
+      o.xy = (same ? xy : f.xy) + sigma * Eigen::Vector2d(nx, ny);
     }
+    std::erase_if(obs, [](const Observation& o) { return o.image < 0; });
+    if (obs.size() < 2) continue;
     Eigen::Vector3d point;
     if (!Triangulate(obs, sfm_poses, images, &point)) continue;
     // Drop the observations beyond the reprojection threshold, once, as COLMAP's filter does.

@@ -24,7 +24,7 @@ float SrgbEncode(float linear) {
   return linear <= 0.0031308f ? 12.92f * linear : 1.055f * std::pow(linear, 1.0f / 2.4f) - 0.055f;
 }
 
-// Offset along the normal for rays leaving a surface, so they do not hit it again.
+// Offset along the shadow ray for rays leaving a surface, so they do not hit it again.
 constexpr float kSurfaceOffset = 1e-3f;
 
 }  // namespace
@@ -126,7 +126,10 @@ RenderedView ViewRenderer::Render(const CapturedView& view, uint64_t seed) const
   out.face_id = render::Image<int32_t>(w, h, -1);
   const float exposure = Exposure(view.indoor);
   const float gain = exposure / options_.outdoor_exposure;
-  const uint32_t view_key = Hash(static_cast<uint32_t>(std::hash<std::string>{}(view.name)));
+  // FNV-1a of the name: std::hash is not the same in every standard library.
+  uint32_t name_hash = 2166136261u;
+  for (const char ch : view.name) name_hash = (name_hash ^ static_cast<uint8_t>(ch)) * 16777619u;
+  const uint32_t view_key = Hash(name_hash);
   for (size_t i = 0; i < n; ++i) {
     const render::Hit& hit = hits.pixels[i];
     const Eigen::Vector3f dir = world_from_cam * directions.pixels[i];
