@@ -13,7 +13,7 @@ jobs="$(nproc)"
 export GLIBC_TUNABLES="${GLIBC_TUNABLES:-glibc.malloc.hugetlb=1}"
 
 build() {
-  "$root/scripts/setup.sh"
+  "$root/scripts/setup.sh" "$@"
   # shellcheck disable=SC2086
   cmake -S "$root" -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE="$build_type" ${CMAKE_ARGS:-}
   cmake --build "$build_dir" -j "$jobs"
@@ -26,9 +26,13 @@ case "$cmd" in
     build
     ;;
   test)
-    build
     labels=(-LE slow)
-    [[ "${1:-}" == "--slow" ]] && labels=()
+    if [[ "${1:-}" == "--slow" ]]; then
+      labels=()
+      build "$root/scripts/packages-slow.txt"
+    else
+      build
+    fi
     ctest --test-dir "$build_dir" --output-on-failure -j "$jobs" "${labels[@]}"
     ;;
   demo)

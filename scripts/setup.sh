@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
-# Installs exactly the Debian packages in scripts/packages.txt that are missing.
-# Idempotent: runs apt-get (update included) only when something is missing.
+# Installs exactly the Debian packages in scripts/packages.txt (plus the lists named as arguments, e.g.
+# scripts/packages-slow.txt) that are missing. Idempotent: runs apt-get (update included) only when
+# something is missing.
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
-mapfile -t wanted < <(grep -vE '^\s*(#|$)' "$here/packages.txt")
+mapfile -t wanted < <(grep -hvE '^\s*(#|$)' "$here/packages.txt" "$@")
 missing=()
 for pkg in "${wanted[@]}"; do
   status="$(dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null || true)"

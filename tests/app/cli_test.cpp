@@ -1,6 +1,4 @@
 // The command line as a user meets it: exit codes, one-line errors, `info` on every format.
-#include <array>
-#include <cstdio>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -16,14 +14,9 @@ struct Result {
 };
 
 Result RunCli(const std::string& args) {
-  const std::string command = std::string(SCANMERGE_EXE) + " " + args + " 2>&1";
-  FILE* pipe = popen(command.c_str(), "r");
-  std::string output;
-  std::array<char, 4096> buffer;
-  size_t n;
-  while ((n = fread(buffer.data(), 1, buffer.size(), pipe)) > 0) output.append(buffer.data(), n);
-  const int status = pclose(pipe);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, output};
+  Result result;
+  result.output = testing::RunCommand(std::string(SCANMERGE_EXE) + " " + args, &result.exit_code);
+  return result;
 }
 
 TEST(Cli, VersionAndHelp) {

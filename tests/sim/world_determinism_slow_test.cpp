@@ -28,6 +28,13 @@ TEST(WorldDeterminism, SameSeedSameBytes) {
     ++compared;
   }
   EXPECT_GT(compared, 90u);
+
+  // COLMAP itself reads the simulated model (Debian's colmap, installed for the slower set).
+  int code = 0;
+  const std::string output =
+      testing::RunCommand("colmap model_analyzer --path " + (dir.path() / "a" / "sparse").string(), &code);
+  ASSERT_EQ(code, 0) << output;
+  EXPECT_NE(output.find("Registered images: 90"), std::string::npos) << output;
 }
 
 }  // namespace
