@@ -1,5 +1,5 @@
-// `scanmerge info FILE_OR_MODEL_DIR`: what a file holds (counts, bounds, camera models, scan headers), for
-// every format scanmerge reads. Big PLY and PTX files are streamed, never held whole.
+// `scanmerge info FILE_OR_MODEL_DIR`: what a file holds (counts, bounds, camera models, scan
+// headers), for every format scanmerge reads. Big PLY and PTX files are streamed, never held whole.
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
@@ -30,16 +30,19 @@ struct Bounds {
   }
   std::string ToString() const {
     if (!(min.x() <= max.x())) return "empty";
-    return fmt::format("[{:.3f}, {:.3f}, {:.3f}] .. [{:.3f}, {:.3f}, {:.3f}]", min.x(), min.y(), min.z(), max.x(),
-                       max.y(), max.z());
+    return fmt::format("[{:.3f}, {:.3f}, {:.3f}] .. [{:.3f}, {:.3f}, {:.3f}]", min.x(), min.y(),
+                       min.z(), max.x(), max.y(), max.z());
   }
 };
 
 const char* FormatName(geom::PlyFormat format) {
   switch (format) {
-    case geom::PlyFormat::kAscii: return "ascii";
-    case geom::PlyFormat::kBinaryLittleEndian: return "binary_little_endian";
-    case geom::PlyFormat::kBinaryBigEndian: return "binary_big_endian";
+    case geom::PlyFormat::kAscii:
+      return "ascii";
+    case geom::PlyFormat::kBinaryLittleEndian:
+      return "binary_little_endian";
+    case geom::PlyFormat::kBinaryBigEndian:
+      return "binary_big_endian";
   }
   return "?";
 }
@@ -49,7 +52,8 @@ void PrintColmap(const std::string& dir) {
   const bool binary = fs::exists(fs::path(dir) / "cameras.bin");
   fmt::print("COLMAP model ({}): {}\n", binary ? "binary" : "text", dir);
   std::map<std::string, int> models;
-  for (const geom::Camera& camera : model.cameras) ++models[std::string(geom::ModelName(camera.model))];
+  for (const geom::Camera& camera : model.cameras)
+    ++models[std::string(geom::ModelName(camera.model))];
   fmt::print("  cameras: {}", model.cameras.size());
   for (const auto& [name, count] : models) fmt::print("  {} x {}", count, name);
   fmt::print("\n  images: {}\n", model.images.size());
@@ -58,8 +62,10 @@ void PrintColmap(const std::string& dir) {
   Bounds bounds;
   for (const geom::Point3D& point : model.points3D) bounds.Add(point.xyz);
   const size_t observations = model.NumObservations();
-  fmt::print("  2D points: {}\n  3D points: {}, bounds {}\n", points2D, model.points3D.size(), bounds.ToString());
-  fmt::print("  observations: {}, mean track length {:.2f}, mean reprojection error {:.3f} px\n", observations,
+  fmt::print("  2D points: {}\n  3D points: {}, bounds {}\n", points2D, model.points3D.size(),
+             bounds.ToString());
+  fmt::print("  observations: {}, mean track length {:.2f}, mean reprojection error {:.3f} px\n",
+             observations,
              model.points3D.empty() ? 0.0 : double(observations) / model.points3D.size(),
              model.MeanReprojectionError());
 }
@@ -103,9 +109,11 @@ void PrintPtx(const std::string& path) {
     Eigen::Vector3f lo, hi;
     scan.points.Bounds(&lo, &hi);
     const uint64_t cells = uint64_t{scan.grid_rows} * scan.grid_cols;
-    fmt::print("  scan {}: {} columns x {} rows, {} points kept ({:.1f} %), {}{}\n", scan.name, scan.grid_cols,
-               scan.grid_rows, scan.size(), cells == 0 ? 0.0 : 100.0 * scan.size() / cells,
-               scan.points.HasColors() ? "rgb" : "no colour", scan.points.HasIntensity() ? " + intensity" : "");
+    fmt::print("  scan {}: {} columns x {} rows, {} points kept ({:.1f} %), {}{}\n", scan.name,
+               scan.grid_cols, scan.grid_rows, scan.size(),
+               cells == 0 ? 0.0 : 100.0 * scan.size() / cells,
+               scan.points.HasColors() ? "rgb" : "no colour",
+               scan.points.HasIntensity() ? " + intensity" : "");
     Bounds bounds;
     if (scan.size() > 0) {
       bounds.Add(lo.cast<double>());
@@ -125,9 +133,11 @@ void PrintObj(const std::string& path) {
   for (const Eigen::Vector3f& v : mesh.vertices) bounds.Add(v.cast<double>());
   int materials = 0;
   for (int32_t id : mesh.material_ids) materials = std::max(materials, id + 1);
-  fmt::print("OBJ: {}\n  vertices: {}{}{}\n  triangles: {}, area {:.3f} m2, materials: {}\n  bounds {}\n", path,
-             mesh.NumVertices(), mesh.uvs.empty() ? "" : " with uvs", mesh.normals.empty() ? "" : " with normals",
-             mesh.NumFaces(), mesh.SurfaceArea(), materials, bounds.ToString());
+  fmt::print(
+      "OBJ: {}\n  vertices: {}{}{}\n  triangles: {}, area {:.3f} m2, materials: {}\n  bounds {}\n",
+      path, mesh.NumVertices(), mesh.uvs.empty() ? "" : " with uvs",
+      mesh.normals.empty() ? "" : " with normals", mesh.NumFaces(), mesh.SurfaceArea(), materials,
+      bounds.ToString());
 }
 
 void PrintInfo(const std::string& path) {
@@ -137,7 +147,8 @@ void PrintInfo(const std::string& path) {
   }
   if (!fs::exists(path)) throw Error(path, "", "no such file or folder");
   std::string ext = fs::path(path).extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
   if (ext == ".ply") {
     PrintPly(path);
   } else if (ext == ".ptx") {
@@ -153,7 +164,8 @@ void PrintInfo(const std::string& path) {
 
 void RegisterInfoCommand(CLI::App& app, CommandRegistry* registry) {
   auto path = std::make_shared<std::string>();
-  CLI::App* command = app.add_subcommand("info", "print what a PLY, PTX, OBJ file or COLMAP model holds");
+  CLI::App* command =
+      app.add_subcommand("info", "print what a PLY, PTX, OBJ file or COLMAP model holds");
   command->add_option("path", *path, "file or COLMAP model folder")->required();
   registry->Add(command, [path] {
     PrintInfo(*path);

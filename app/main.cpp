@@ -6,16 +6,17 @@
 #include <exception>
 #include <string>
 
-#include <CLI/CLI.hpp>
 #include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
+#include <CLI/CLI.hpp>
 
 #include "app/commands.h"
 #include "geom/error.h"
 
 int main(int argc, char** argv) {
-  // Stages allocate and free image-sized buffers in loops; on VMs where a fresh page costs ~10 us to
-  // fault in, glibc returning them to the system each time doubles the run time. Keep them instead.
+  // Stages allocate and free image-sized buffers in loops; on VMs where a fresh page costs ~10 us
+  // to fault in, glibc returning them to the system each time doubles the run time. Keep them
+  // instead.
   mallopt(M_MMAP_THRESHOLD, 256 << 20);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
   CLI::App app{"scanmerge: plan laser scans from SfM and merge them with the images"};

@@ -1,13 +1,14 @@
-// `scanmerge sim` (a synthetic workspace with ground truth), `scanmerge scan` (laser scans simulated in
-// it) and `scanmerge demo` (the pipeline on the built-in scene, as far as it is built).
+// `scanmerge sim` (a synthetic workspace with ground truth), `scanmerge scan` (laser scans
+// simulated in it) and `scanmerge demo` (the pipeline on the built-in scene, as far as it is
+// built).
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <memory>
 #include <string>
 
-#include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
+#include <nlohmann/json.hpp>
 
 #include "app/commands.h"
 #include "geom/error.h"
@@ -18,7 +19,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// Where the scene recipes live: --assets, else $SCANMERGE_ASSETS, else the source tree it was built from.
+// Where the scene recipes live: --assets, else $SCANMERGE_ASSETS, else the source tree it was built
+// from.
 fs::path AssetsDir(const std::string& flag) {
   if (!flag.empty()) return flag;
   if (const char* env = std::getenv("SCANMERGE_ASSETS")) return env;
@@ -45,13 +47,15 @@ std::vector<int> ParseStationList(const std::string& text) {
   return ids;
 }
 
-// The first outdoor and the first indoor station of truth/stations.json: a fixed stand-in until `plan` exists.
+// The first outdoor and the first indoor station of truth/stations.json: a fixed stand-in until
+// `plan` exists.
 std::vector<int> FirstOutdoorAndIndoor(const fs::path& workspace) {
   const fs::path path = workspace / "truth" / "stations.json";
   std::ifstream in(path);
   if (!in) throw Error(path.string(), "", "cannot open (is this a `scanmerge sim` workspace?)");
   const nlohmann::json stations = nlohmann::json::parse(in, nullptr, false);
-  if (stations.is_discarded() || !stations.is_array()) throw Error(path.string(), "", "malformed station list");
+  if (stations.is_discarded() || !stations.is_array())
+    throw Error(path.string(), "", "malformed station list");
   int outdoor = -1, indoor = -1;
   for (const auto& s : stations) {
     const bool is_indoor = s.value("indoor", false);
@@ -78,21 +82,26 @@ struct SimArgs {
 void PrintSummary(const sim::WorldSummary& s, const fs::path& workspace) {
   std::printf(
       "workspace %s\n  %zu triangles, %d ground stations (%d indoor), %d images\n"
-      "  SfM: %zu features, %zu pairs, %zu verified matches (%zu wrong), %zu points, track length %.2f, "
+      "  SfM: %zu features, %zu pairs, %zu verified matches (%zu wrong), %zu points, track length "
+      "%.2f, "
       "noise %.2f px\n  truth: %zu dense ground-truth points\n",
-      workspace.c_str(), s.num_triangles, s.num_ground_stations, s.num_indoor_stations, s.num_images, s.sfm.num_features,
-      s.sfm.num_pairs, s.sfm.num_verified, s.sfm.num_wrong_verified, s.sfm.num_points, s.sfm.mean_track_length,
-      s.sfm.noise_estimate, s.num_gt_points);
+      workspace.c_str(), s.num_triangles, s.num_ground_stations, s.num_indoor_stations,
+      s.num_images, s.sfm.num_features, s.sfm.num_pairs, s.sfm.num_verified,
+      s.sfm.num_wrong_verified, s.sfm.num_points, s.sfm.mean_track_length, s.sfm.noise_estimate,
+      s.num_gt_points);
 }
 
 }  // namespace
 
 void RegisterSimCommands(CLI::App& app, CommandRegistry* registry) {
   auto sim_args = std::make_shared<SimArgs>();
-  CLI::App* sim = app.add_subcommand("sim", "write a synthetic workspace (images, SfM model, ground truth)");
+  CLI::App* sim =
+      app.add_subcommand("sim", "write a synthetic workspace (images, SfM model, ground truth)");
   sim->add_option("--scene", sim_args->scene, "procedural scene")->capture_default_str();
-  sim->add_option("--scale", sim_args->scale, "tiny, small (the demo) or paper")->capture_default_str();
-  sim->add_option("--seed", sim_args->seed, "seed: the same seed writes the same bytes")->capture_default_str();
+  sim->add_option("--scale", sim_args->scale, "tiny, small (the demo) or paper")
+      ->capture_default_str();
+  sim->add_option("--seed", sim_args->seed, "seed: the same seed writes the same bytes")
+      ->capture_default_str();
   sim->add_option("--out", sim_args->out, "new workspace folder")->required();
   sim->add_option("--max-stations", sim_args->max_stations, "keep only n ground stations (0: all)");
   sim->add_flag("--no-aerial", sim_args->no_aerial, "no aerial images");
@@ -114,8 +123,10 @@ void RegisterSimCommands(CLI::App& app, CommandRegistry* registry) {
     double step = 0.0;
   };
   auto scan_args = std::make_shared<ScanArgs>();
-  CLI::App* scan = app.add_subcommand("scan", "simulate laser scans at ground stations of a synthetic workspace");
-  scan->add_option("--workspace", scan_args->workspace, "workspace written by `scanmerge sim`")->required();
+  CLI::App* scan = app.add_subcommand(
+      "scan", "simulate laser scans at ground stations of a synthetic workspace");
+  scan->add_option("--workspace", scan_args->workspace, "workspace written by `scanmerge sim`")
+      ->required();
   scan->add_option("--stations", scan_args->stations, "station ids, e.g. 3,7,12")->required();
   scan->add_option("--step", scan_args->step, "angular step in degrees (default: the scale's)");
   scan->add_option("--assets", scan_args->assets, "assets folder (default: the source tree's)");
@@ -131,7 +142,8 @@ void RegisterSimCommands(CLI::App& app, CommandRegistry* registry) {
     std::string workspace, scale = "small", assets;
   };
   auto demo_args = std::make_shared<DemoArgs>();
-  CLI::App* demo = app.add_subcommand("demo", "run the pipeline on the built-in synthetic scene, as far as it is built");
+  CLI::App* demo = app.add_subcommand(
+      "demo", "run the pipeline on the built-in synthetic scene, as far as it is built");
   demo->add_option("--workspace", demo_args->workspace, "new workspace folder")->required();
   demo->add_option("--scale", demo_args->scale, "tiny, small or paper")->capture_default_str();
   demo->add_option("--assets", demo_args->assets, "assets folder (default: the source tree's)");
@@ -151,7 +163,8 @@ void RegisterSimCommands(CLI::App& app, CommandRegistry* registry) {
     std::printf(" (the first outdoor and indoor station: `plan` is not built yet)\n");
     sim::SimulateScans(ws, assets, scans);
     std::printf(
-        "demo: not built yet, so not run: mesh, plan, synth, match, register, merge, eval, export.\n"
+        "demo: not built yet, so not run: mesh, plan, synth, match, register, merge, eval, "
+        "export.\n"
         "demo: the workspace is %s (images/, sparse/, scans/, truth/)\n",
         ws.c_str());
     return 0;

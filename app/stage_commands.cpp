@@ -1,5 +1,5 @@
-// The pipeline stages of DESIGN.md. A stage that is not built yet says so and exits 2: it never fakes
-// a result.
+// The pipeline stages of DESIGN.md. A stage that is not built yet says so and exits 2: it never
+// fakes a result.
 #include <cstdio>
 #include <string>
 
@@ -29,7 +29,8 @@ constexpr PendingStage kPendingStages[] = {
 
 void RegisterStageCommands(CLI::App& app, CommandRegistry* registry) {
   for (const PendingStage& stage : kPendingStages) {
-    CLI::App* command = app.add_subcommand(stage.name, std::string(stage.description) + " (not implemented yet)");
+    CLI::App* command =
+        app.add_subcommand(stage.name, std::string(stage.description) + " (not implemented yet)");
     command->allow_extras();
     command->fallthrough(false);  // keep its arguments: it reports itself, whatever they are
     const std::string name = stage.name;

@@ -1,4 +1,5 @@
-// Images/s and rays/s of the synthetic world's camera, and the laser scanner's points/s, on the tiny temple.
+// Images/s and rays/s of the synthetic world's camera, and the laser scanner's points/s, on the
+// tiny temple.
 #include <benchmark/benchmark.h>
 
 #include "render/ray_caster.h"
@@ -28,8 +29,9 @@ Fixture& World() {
 void BM_RenderGroundView(benchmark::State& state) {
   Fixture& world = World();
   GroundStation station;
-  station.floor_point = Eigen::Vector3d(world.scene.ground[0].outer.center().x(),
-                                        world.scene.ground[0].outer.center().y(), world.scene.ground[0].z);
+  station.floor_point =
+      Eigen::Vector3d(world.scene.ground[0].outer.center().x(),
+                      world.scene.ground[0].outer.center().y(), world.scene.ground[0].z);
   const int width = static_cast<int>(state.range(0)), height = width * 2 / 3;
   GroundRigOptions rig;
   const auto views = GroundStationViews(station, CameraFromLens(1, width, height, 35, 36), rig);
@@ -38,8 +40,8 @@ void BM_RenderGroundView(benchmark::State& state) {
     benchmark::DoNotOptimize(world.renderer.Render(views[i++ % views.size()], 1));
   }
   state.SetItemsProcessed(state.iterations());
-  state.counters["rays/s"] = benchmark::Counter(static_cast<double>(state.iterations()) * width * height,
-                                                benchmark::Counter::kIsRate);
+  state.counters["rays/s"] = benchmark::Counter(
+      static_cast<double>(state.iterations()) * width * height, benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_RenderGroundView)->Arg(576)->Arg(1152)->Unit(benchmark::kMillisecond)->UseRealTime();
 
@@ -47,16 +49,20 @@ void BM_LaserScan(benchmark::State& state) {
   Fixture& world = World();
   LaserScannerOptions options;
   options.angular_step_deg = 0.2;
-  const Eigen::Vector3d centre(world.scene.ground[0].outer.center().x(), world.scene.ground[0].outer.center().y(),
+  const Eigen::Vector3d centre(world.scene.ground[0].outer.center().x(),
+                               world.scene.ground[0].outer.center().y(),
                                world.scene.ground[0].z + 1.5);
   size_t points = 0;
   for (auto _ : state) {
-    points += SimulateScan(world.renderer, geom::Rigid3(Eigen::Quaterniond::Identity(), centre), false, options, 1)
+    points += SimulateScan(world.renderer, geom::Rigid3(Eigen::Quaterniond::Identity(), centre),
+                           false, options, 1)
                   .size();
   }
-  state.counters["points/s"] = benchmark::Counter(static_cast<double>(points), benchmark::Counter::kIsRate);
+  state.counters["points/s"] =
+      benchmark::Counter(static_cast<double>(points), benchmark::Counter::kIsRate);
   state.counters["rays/s"] = benchmark::Counter(
-      static_cast<double>(state.iterations()) * options.NumColumns() * options.NumRows(), benchmark::Counter::kIsRate);
+      static_cast<double>(state.iterations()) * options.NumColumns() * options.NumRows(),
+      benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_LaserScan)->Unit(benchmark::kMillisecond)->UseRealTime();
 

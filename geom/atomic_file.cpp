@@ -24,7 +24,8 @@ AtomicFile::AtomicFile(std::string path) : path_(std::move(path)), temp_path_(Te
   std::error_code ec;
   if (!parent.empty()) std::filesystem::create_directories(parent, ec);
   file_ = std::fopen(temp_path_.c_str(), "wb");
-  if (file_ == nullptr) throw Error(path_, "", std::string("cannot write: ") + std::strerror(errno));
+  if (file_ == nullptr)
+    throw Error(path_, "", std::string("cannot write: ") + std::strerror(errno));
   std::setvbuf(file_, nullptr, _IOFBF, 1 << 20);
 }
 
@@ -46,7 +47,8 @@ void AtomicFile::Commit() {
   std::fclose(file_);
   file_ = nullptr;
   if (std::rename(temp_path_.c_str(), path_.c_str()) != 0) {
-    throw Error(path_, "", std::string("cannot rename the finished file into place: ") + std::strerror(errno));
+    throw Error(path_, "",
+                std::string("cannot rename the finished file into place: ") + std::strerror(errno));
   }
   committed_ = true;
 }

@@ -1,5 +1,6 @@
-// Atomic writes: everything goes to a temporary file beside the target, which replaces the target by a
-// rename only once it is complete. A crash leaves either the old file or the new one, never half of one.
+// Atomic writes: everything goes to a temporary file beside the target, which replaces the target
+// by a rename only once it is complete. A crash leaves either the old file or the new one, never
+// half of one.
 #pragma once
 
 #include <cstdio>

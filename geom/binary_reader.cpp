@@ -8,7 +8,8 @@
 
 namespace scanmerge::geom {
 
-BinaryReader::BinaryReader(const std::string& path, uint64_t start) : path_(path), buffer_(1 << 20) {
+BinaryReader::BinaryReader(const std::string& path, uint64_t start)
+    : path_(path), buffer_(1 << 20) {
   file_ = std::fopen(path.c_str(), "rb");
   if (file_ == nullptr) throw Error(path, "", std::string("cannot open: ") + std::strerror(errno));
   std::error_code ec;
@@ -33,7 +34,8 @@ void BinaryReader::Read(void* out, size_t n, const char* what) {
       begin_ = 0;
       end_ = std::fread(buffer_.data(), 1, buffer_.size(), file_);
       if (end_ == 0) {
-        if (std::ferror(file_)) throw Error::AtByte(path_, offset_, std::string("read error while reading ") + what);
+        if (std::ferror(file_))
+          throw Error::AtByte(path_, offset_, std::string("read error while reading ") + what);
         throw Error::AtByte(path_, at, std::string("file ends while reading ") + what);
       }
     }
@@ -54,6 +56,8 @@ void BinaryReader::Expect(uint64_t count, uint64_t bytes_each, const char* what)
   }
 }
 
-void BinaryReader::Fail(const std::string& what) const { throw Error::AtByte(path_, offset_, what); }
+void BinaryReader::Fail(const std::string& what) const {
+  throw Error::AtByte(path_, offset_, what);
+}
 
 }  // namespace scanmerge::geom

@@ -1,5 +1,6 @@
-// Buffered reading of binary formats (PLY binary, COLMAP .bin) that knows its byte offset and the file
-// size, so a truncated file or a declared count larger than the file is an Error naming the offset.
+// Buffered reading of binary formats (PLY binary, COLMAP .bin) that knows its byte offset and the
+// file size, so a truncated file or a declared count larger than the file is an Error naming the
+// offset.
 #pragma once
 
 #include <bit>
@@ -34,7 +35,8 @@ class BinaryReader {
     if (order != std::endian::native) value = ByteSwap(value);
     return value;
   }
-  // Throws unless `count` items of `bytes_each` can still be in the file (declared sizes beyond it).
+  // Throws unless `count` items of `bytes_each` can still be in the file (declared sizes beyond
+  // it).
   void Expect(uint64_t count, uint64_t bytes_each, const char* what) const;
   [[noreturn]] void Fail(const std::string& what) const;
 

@@ -1,7 +1,7 @@
 #include "geom/camera.h"
 
-#include <array>
 #include <algorithm>
+#include <array>
 #include <cmath>
 
 #include <Eigen/Geometry>
@@ -53,8 +53,8 @@ bool ModelFromId(int id, CameraModel* model) {
 
 int NumParams(CameraModel model) { return Info(model).num_params; }
 
-Camera Camera::Pinhole(uint32_t id, uint64_t width, uint64_t height, double fx, double fy, double cx,
-                       double cy) {
+Camera Camera::Pinhole(uint32_t id, uint64_t width, uint64_t height, double fx, double fy,
+                       double cx, double cy) {
   Camera camera;
   camera.camera_id = id;
   camera.model = CameraModel::kPinhole;
@@ -83,8 +83,8 @@ bool Camera::IsValid() const {
 
 Eigen::Vector2d Camera::ImgFromCam(const Eigen::Vector3d& point_in_cam) const {
   Eigen::Vector2d pixel;
-  geom::ImgFromCam(model, params.data(), point_in_cam.x(), point_in_cam.y(), point_in_cam.z(), &pixel.x(),
-                   &pixel.y());
+  geom::ImgFromCam(model, params.data(), point_in_cam.x(), point_in_cam.y(), point_in_cam.z(),
+                   &pixel.x(), &pixel.y());
   return pixel;
 }
 

@@ -1,5 +1,6 @@
-// Camera models of COLMAP with its conventions: x right, y down, z forward; the centre of the top-left
-// pixel is (0.5, 0.5). Parameter order and model ids are COLMAP's, so models read and write unchanged.
+// Camera models of COLMAP with its conventions: x right, y down, z forward; the centre of the
+// top-left pixel is (0.5, 0.5). Parameter order and model ids are COLMAP's, so models read and
+// write unchanged.
 #pragma once
 
 #include <cstdint>
@@ -31,7 +32,8 @@ void Distort(CameraModel model, const T* params, const T& u, const T& v, T* du, 
 
 // Pixel from a point in the camera frame; templated so that cost functions use the same code.
 template <typename T>
-void ImgFromCam(CameraModel model, const T* params, const T& x, const T& y, const T& z, T* px, T* py);
+void ImgFromCam(CameraModel model, const T* params, const T& x, const T& y, const T& z, T* px,
+                T* py);
 
 struct Camera {
   uint32_t camera_id = 0;
@@ -40,8 +42,8 @@ struct Camera {
   uint64_t height = 0;
   std::vector<double> params;
 
-  static Camera Pinhole(uint32_t id, uint64_t width, uint64_t height, double fx, double fy, double cx,
-                        double cy);
+  static Camera Pinhole(uint32_t id, uint64_t width, uint64_t height, double fx, double fy,
+                        double cx, double cy);
 
   double FocalX() const;
   double FocalY() const;
@@ -94,7 +96,8 @@ void Distort(CameraModel model, const T* params, const T& u, const T& v, T* du, 
 }
 
 template <typename T>
-void ImgFromCam(CameraModel model, const T* params, const T& x, const T& y, const T& z, T* px, T* py) {
+void ImgFromCam(CameraModel model, const T* params, const T& x, const T& y, const T& z, T* px,
+                T* py) {
   const T u = x / z, v = y / z;
   T du, dv;
   Distort(model, params, u, v, &du, &dv);

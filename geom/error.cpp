@@ -4,16 +4,22 @@ namespace scanmerge {
 namespace {
 
 std::string Compose(const std::string& file, const std::string& where, const std::string& what) {
-  std::string message = file;
-  if (!where.empty()) message += (message.empty() ? "" : ": ") + where;
-  if (!message.empty()) message += ": ";
-  return message + what;
+  std::string message;
+  for (const std::string* part : {&file, &where}) {
+    if (part->empty()) continue;
+    message.append(*part);
+    message.append(": ");
+  }
+  message.append(what);
+  return message;
 }
 
 }  // namespace
 
 Error::Error(std::string file, std::string where, const std::string& what)
-    : std::runtime_error(Compose(file, where, what)), file_(std::move(file)), where_(std::move(where)) {}
+    : std::runtime_error(Compose(file, where, what)),
+      file_(std::move(file)),
+      where_(std::move(where)) {}
 
 Error Error::AtLine(const std::string& file, int64_t line, const std::string& what) {
   return Error(file, "line " + std::to_string(line), what);

@@ -1,5 +1,5 @@
-// The one exception type for bad user input: it names the file, the place in it and what was expected,
-// so that `main` can print one line and exit with code 2.
+// The one exception type for bad user input: it names the file, the place in it and what was
+// expected, so that `main` can print one line and exit with code 2.
 #pragma once
 
 #include <cstdint>
@@ -10,7 +10,8 @@ namespace scanmerge {
 
 class Error : public std::runtime_error {
  public:
-  // `where` is a place in the file ("line 12", "byte 4096", "image 7"); empty when the whole file is meant.
+  // `where` is a place in the file ("line 12", "byte 4096", "image 7"); empty when the whole file
+  // is meant.
   Error(std::string file, std::string where, const std::string& what);
 
   static Error AtLine(const std::string& file, int64_t line, const std::string& what);

@@ -14,8 +14,8 @@ struct KdTree::Impl {
       return false;
     }
   };
-  using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, Adaptor>, Adaptor, 3,
-                                                   uint32_t>;
+  using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, Adaptor>,
+                                                   Adaptor, 3, uint32_t>;
 
   explicit Impl(std::span<const Eigen::Vector3f> points)
       : adaptor{points}, tree(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(16)) {}
@@ -44,7 +44,8 @@ std::vector<Neighbor> KdTree::Knn(const Eigen::Vector3f& query, size_t k) const 
   k = std::min(k, size());
   std::vector<uint32_t> indices(k);
   std::vector<float> distances(k);
-  const size_t found = k == 0 ? 0 : impl_->tree.knnSearch(query.data(), k, indices.data(), distances.data());
+  const size_t found =
+      k == 0 ? 0 : impl_->tree.knnSearch(query.data(), k, indices.data(), distances.data());
   std::vector<Neighbor> result(found);
   for (size_t i = 0; i < found; ++i) result[i] = {indices[i], distances[i]};
   return result;

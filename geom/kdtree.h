@@ -1,5 +1,5 @@
-// A k-d tree over 3D points (nanoflann underneath) for k-NN and radius queries. It indexes a span the
-// caller owns and keeps alive; distances are Euclidean, returned squared as nanoflann does.
+// A k-d tree over 3D points (nanoflann underneath) for k-NN and radius queries. It indexes a span
+// the caller owns and keeps alive; distances are Euclidean, returned squared as nanoflann does.
 #pragma once
 
 #include <cstdint>

@@ -17,14 +17,16 @@ double Mesh::FaceArea(size_t f) const {
 
 Eigen::Vector3d Mesh::FaceCenter(size_t f) const {
   const Eigen::Vector3i& t = triangles[f];
-  return (vertices[t[0]].cast<double>() + vertices[t[1]].cast<double>() + vertices[t[2]].cast<double>()) /
+  return (vertices[t[0]].cast<double>() + vertices[t[1]].cast<double>() +
+          vertices[t[2]].cast<double>()) /
          3.0;
 }
 
 Eigen::Vector3d Mesh::FaceNormal(size_t f) const {
   const Eigen::Vector3i& t = triangles[f];
   const Eigen::Vector3d a = vertices[t[0]].cast<double>();
-  const Eigen::Vector3d n = (vertices[t[1]].cast<double>() - a).cross(vertices[t[2]].cast<double>() - a);
+  const Eigen::Vector3d n =
+      (vertices[t[1]].cast<double>() - a).cross(vertices[t[2]].cast<double>() - a);
   const double len = n.norm();
   return len > 0.0 ? Eigen::Vector3d(n / len) : Eigen::Vector3d::Zero();
 }

@@ -14,9 +14,9 @@ using Rgb8 = std::array<uint8_t, 3>;
 
 struct PointCloud {
   std::vector<Eigen::Vector3f> xyz;
-  std::vector<Rgb8> rgb;                  // empty or size()
-  std::vector<Eigen::Vector3f> normals;   // empty or size()
-  std::vector<float> intensity;           // empty or size()
+  std::vector<Rgb8> rgb;                 // empty or size()
+  std::vector<Eigen::Vector3f> normals;  // empty or size()
+  std::vector<float> intensity;          // empty or size()
 
   size_t size() const { return xyz.size(); }
   bool empty() const { return xyz.empty(); }

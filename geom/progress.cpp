@@ -71,15 +71,15 @@ void Progress::Report(uint64_t done, bool final_report) {
     std::string bar(filled, '#');
     bar.resize(kWidth, '.');
     std::fprintf(stderr, "\r%s [%s] %llu/%llu %.1f/s %s %s\x1b[K%s", label_.c_str(), bar.c_str(),
-                 static_cast<unsigned long long>(done), static_cast<unsigned long long>(total_), rate,
-                 final_report ? "in" : "ETA", FormatSeconds(final_report ? elapsed : eta).c_str(),
-                 final_report ? "\n" : "");
+                 static_cast<unsigned long long>(done), static_cast<unsigned long long>(total_),
+                 rate, final_report ? "in" : "ETA",
+                 FormatSeconds(final_report ? elapsed : eta).c_str(), final_report ? "\n" : "");
     std::fflush(stderr);
   } else if (final_report) {
     spdlog::info("{}: {}/{} done in {}", label_, done, total_, FormatSeconds(elapsed));
   } else {
-    spdlog::info("{}: {}/{} ({:.0f} %), {:.1f}/s, ETA {}", label_, done, total_, 100.0 * fraction, rate,
-                 FormatSeconds(eta));
+    spdlog::info("{}: {}/{} ({:.0f} %), {:.1f}/s, ETA {}", label_, done, total_, 100.0 * fraction,
+                 rate, FormatSeconds(eta));
   }
 }
 

@@ -1,5 +1,5 @@
-// One progress reporter for long loops: on a terminal a bar with count, rate and ETA on stderr; in a log
-// (not a terminal) a plain line every 10 % or 10 s. Add() is thread-safe and cheap.
+// One progress reporter for long loops: on a terminal a bar with count, rate and ETA on stderr; in
+// a log (not a terminal) a plain line every 10 % or 10 s. Add() is thread-safe and cheap.
 #pragma once
 
 #include <atomic>

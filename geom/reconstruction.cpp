@@ -31,8 +31,8 @@ bool Reconstruction::IsConsistent(std::string* why) const {
     track_elements += point.track.size();
     for (const TrackElement& el : point.track) {
       if (!seen.insert((uint64_t{el.image_id} << 32) | el.point2D_idx).second) {
-        return fail("2D point " + std::to_string(el.point2D_idx) + " of image " + std::to_string(el.image_id) +
-                    " is listed twice in tracks");
+        return fail("2D point " + std::to_string(el.point2D_idx) + " of image " +
+                    std::to_string(el.image_id) + " is listed twice in tracks");
       }
       const Image* image = images.Find(el.image_id);
       if (image == nullptr) {
@@ -51,8 +51,8 @@ bool Reconstruction::IsConsistent(std::string* why) const {
       }
     }
   }
-  // Track elements are distinct and each names a 2D point that names it back, so equal counts mean the
-  // links are a bijection: no 2D point is missing from its point's track.
+  // Track elements are distinct and each names a 2D point that names it back, so equal counts mean
+  // the links are a bijection: no 2D point is missing from its point's track.
   if (linked_points2D != track_elements) {
     return fail(std::to_string(linked_points2D) + " 2D points name a point3D but tracks hold " +
                 std::to_string(track_elements) + " elements");

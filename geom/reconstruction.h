@@ -1,5 +1,6 @@
-// An SfM model as COLMAP stores it: cameras, images with their 2D points, and 3D points with tracks.
-// Each table keeps the order it was read in (so a binary round trip is byte-identical) and an index by id.
+// An SfM model as COLMAP stores it: cameras, images with their 2D points, and 3D points with
+// tracks. Each table keeps the order it was read in (so a binary round trip is byte-identical) and
+// an index by id.
 #pragma once
 
 #include <cstdint>
@@ -87,8 +88,8 @@ struct Reconstruction {
   IdTable<uint32_t, Image> images;
   IdTable<uint64_t, Point3D> points3D;
 
-  // Every reference resolves: image cameras, 2D-3D links both ways, track elements. On failure, `why`
-  // says which id is dangling.
+  // Every reference resolves: image cameras, 2D-3D links both ways, track elements. On failure,
+  // `why` says which id is dangling.
   bool IsConsistent(std::string* why) const;
   // Mean reprojection error over all observations, in pixels (0 when there are none).
   double MeanReprojectionError() const;

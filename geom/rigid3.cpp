@@ -30,7 +30,8 @@ Eigen::Matrix4d Rigid3::ToMatrix4() const {
 }
 
 Rigid3 Rigid3::FromMatrix(const Eigen::Matrix4d& m) {
-  return Rigid3(Eigen::Quaterniond(NearestRotation(m.topLeftCorner<3, 3>())), m.topRightCorner<3, 1>());
+  return Rigid3(Eigen::Quaterniond(NearestRotation(m.topLeftCorner<3, 3>())),
+                m.topRightCorner<3, 1>());
 }
 
 Sim3 Sim3::operator*(const Sim3& b_from_a) const {

@@ -1,6 +1,6 @@
-// Rigid and similarity transforms named by their frames: `b_from_a` maps a point in frame a into frame b,
-// x_b = R x_a + t (Rigid3) or x_b = s R x_a + t (Sim3). Rotations are unit Hamilton quaternions, stored and
-// written (w, x, y, z) as COLMAP does.
+// Rigid and similarity transforms named by their frames: `b_from_a` maps a point in frame a into
+// frame b, x_b = R x_a + t (Rigid3) or x_b = s R x_a + t (Sim3). Rotations are unit Hamilton
+// quaternions, stored and written (w, x, y, z) as COLMAP does.
 #pragma once
 
 #include <Eigen/Core>
@@ -15,7 +15,8 @@ struct Rigid3 {
   Eigen::Vector3d translation = Eigen::Vector3d::Zero();
 
   Rigid3() = default;
-  Rigid3(const Eigen::Quaterniond& r, const Eigen::Vector3d& t) : rotation(r.normalized()), translation(t) {}
+  Rigid3(const Eigen::Quaterniond& r, const Eigen::Vector3d& t)
+      : rotation(r.normalized()), translation(t) {}
 
   Eigen::Vector3d operator*(const Eigen::Vector3d& x) const { return rotation * x + translation; }
   // (c_from_b * b_from_a) = c_from_a.
@@ -41,10 +42,13 @@ struct Sim3 {
       : scale(s), rotation(r.normalized()), translation(t) {}
   explicit Sim3(const Rigid3& rigid) : rotation(rigid.rotation), translation(rigid.translation) {}
 
-  Eigen::Vector3d operator*(const Eigen::Vector3d& x) const { return scale * (rotation * x) + translation; }
+  Eigen::Vector3d operator*(const Eigen::Vector3d& x) const {
+    return scale * (rotation * x) + translation;
+  }
   Sim3 operator*(const Sim3& b_from_a) const;
   Sim3 Inverse() const;
-  // The pose of a camera after the world moves by this similarity: cam_from_new = cam_from_old * old_from_new.
+  // The pose of a camera after the world moves by this similarity: cam_from_new = cam_from_old *
+  // old_from_new.
   Rigid3 TransformPose(const Rigid3& cam_from_old) const;
 
   Matrix3x4d ToMatrix3x4() const;

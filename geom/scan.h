@@ -1,5 +1,6 @@
-// A terrestrial laser scan: points in the scan's own frame (the scanner's origin and axes), optionally
-// the row/column of each point in the scanner's grid, and the prior pose the field gave it.
+// A terrestrial laser scan: points in the scan's own frame (the scanner's origin and axes),
+// optionally the row/column of each point in the scanner's grid, and the prior pose the field gave
+// it.
 #pragma once
 
 #include <cstdint>

@@ -3,8 +3,8 @@
 #include <cerrno>
 #include <charconv>
 #include <cmath>
-#include <limits>
 #include <cstring>
+#include <limits>
 
 #include "geom/error.h"
 
@@ -86,7 +86,9 @@ bool TextReader::NextLine(std::string_view* line) {
   return true;
 }
 
-void TextReader::Fail(const std::string& what) const { throw Error::AtLine(path_, line_number_, what); }
+void TextReader::Fail(const std::string& what) const {
+  throw Error::AtLine(path_, line_number_, what);
+}
 
 void SplitTokens(std::string_view line, std::vector<std::string_view>* tokens) {
   tokens->clear();
@@ -105,8 +107,8 @@ void SplitTokens(std::string_view line, std::vector<std::string_view>* tokens) {
 bool ParseNumber(std::string_view token, double* value) { return ParseWith(token, value); }
 bool ParseNumber(std::string_view token, float* value) {
   if (ParseWith(token, value)) return true;
-  // from_chars reports 1e-50 as out of range, yet it is a valid number that rounds to zero or a denormal;
-  // only a true overflow fails.
+  // from_chars reports 1e-50 as out of range, yet it is a valid number that rounds to zero or a
+  // denormal; only a true overflow fails.
   double wide;
   if (!ParseWith(token, &wide) || std::abs(wide) > std::numeric_limits<float>::max()) return false;
   *value = static_cast<float>(wide);

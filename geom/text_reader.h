@@ -1,5 +1,5 @@
-// Line-by-line reading of text formats (PLY ascii, PTX, COLMAP text, OBJ) that streams big files and
-// knows the line number, so every parse error names the file and the line.
+// Line-by-line reading of text formats (PLY ascii, PTX, COLMAP text, OBJ) that streams big files
+// and knows the line number, so every parse error names the file and the line.
 #pragma once
 
 #include <cstdint>
@@ -18,8 +18,8 @@ class TextReader {
   TextReader(const TextReader&) = delete;
   TextReader& operator=(const TextReader&) = delete;
 
-  // The next line without its end-of-line ("\n" or "\r\n"); false at end of file. The view stays valid
-  // until the next call.
+  // The next line without its end-of-line ("\n" or "\r\n"); false at end of file. The view stays
+  // valid until the next call.
   bool NextLine(std::string_view* line);
   // 1-based number of the line NextLine returned last.
   int64_t line_number() const { return line_number_; }

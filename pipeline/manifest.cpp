@@ -108,7 +108,8 @@ const StageRecord* Manifest::Find(const std::string& stage) const {
   return it == stages_.end() ? nullptr : &it->second;
 }
 
-bool Manifest::IsUpToDate(const fs::path& root, const std::string& stage, const nlohmann::json& parameters,
+bool Manifest::IsUpToDate(const fs::path& root, const std::string& stage,
+                          const nlohmann::json& parameters,
                           const std::vector<std::string>& inputs) const {
   const StageRecord* r = Find(stage);
   return r != nullptr && r->parameters == parameters && r->inputs == inputs &&

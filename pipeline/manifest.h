@@ -1,6 +1,6 @@
-// The workspace manifest: for each stage, the parameters it ran with and a fingerprint of its inputs and
-// outputs. `scanmerge run` skips a stage whose record still matches; a stage's record is written only
-// after all its outputs are in place, so a stage killed half-way is simply run again.
+// The workspace manifest: for each stage, the parameters it ran with and a fingerprint of its
+// inputs and outputs. `scanmerge run` skips a stage whose record still matches; a stage's record is
+// written only after all its outputs are in place, so a stage killed half-way is simply run again.
 #pragma once
 
 #include <cstdint>
@@ -23,10 +23,11 @@ struct StageRecord {
   std::string version;  // scanmerge version that wrote it
 };
 
-// FNV-1a over the sorted relative paths, sizes and modification times of every regular file under the
-// given paths (a missing path counts as missing). Content hashing would read scans of many GB on every
-// `run`; size + mtime is what make and ninja trust too.
-std::string FingerprintPaths(const std::filesystem::path& root, const std::vector<std::string>& paths);
+// FNV-1a over the sorted relative paths, sizes and modification times of every regular file under
+// the given paths (a missing path counts as missing). Content hashing would read scans of many GB
+// on every `run`; size + mtime is what make and ninja trust too.
+std::string FingerprintPaths(const std::filesystem::path& root,
+                             const std::vector<std::string>& paths);
 
 class Manifest {
  public:

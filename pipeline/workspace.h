@@ -1,5 +1,5 @@
-// A workspace is a folder like a COLMAP workspace: each stage reads what earlier stages wrote and writes
-// its own folder (DESIGN.md). This names the folders, so no stage spells a path twice.
+// A workspace is a folder like a COLMAP workspace: each stage reads what earlier stages wrote and
+// writes its own folder (DESIGN.md). This names the folders, so no stage spells a path twice.
 #pragma once
 
 #include <filesystem>

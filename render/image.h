@@ -1,5 +1,6 @@
 // A row-major image of one value type per pixel: pixel (x, y) is pixels[y * width + x]. Colour is
-// Image<geom::Rgb8>, depth Image<float> (+inf where nothing was seen), indices Image<int32_t> (-1: none).
+// Image<geom::Rgb8>, depth Image<float> (+inf where nothing was seen), indices Image<int32_t> (-1:
+// none).
 #pragma once
 
 #include <cstddef>
@@ -15,7 +16,8 @@ struct Image {
   std::vector<T> pixels;
 
   Image() = default;
-  Image(int w, int h, const T& fill) : width(w), height(h), pixels(static_cast<size_t>(w) * h, fill) {}
+  Image(int w, int h, const T& fill)
+      : width(w), height(h), pixels(static_cast<size_t>(w) * h, fill) {}
 
   bool empty() const { return pixels.empty(); }
   size_t size() const { return pixels.size(); }

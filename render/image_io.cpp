@@ -18,7 +18,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// OpenImageIO picks the format by the extension, so the temp file keeps it: "dir/.name.tmp.PID.N.ext".
+// OpenImageIO picks the format by the extension, so the temp file keeps it:
+// "dir/.name.tmp.PID.N.ext".
 std::string TempPath(const std::string& path) {
   static std::atomic<uint64_t> counter{0};
   const fs::path p(path);
@@ -27,8 +28,8 @@ std::string TempPath(const std::string& path) {
       .string();
 }
 
-void Write(const std::string& path, int width, int height, int channels, OIIO::TypeDesc type, const void* data,
-           bool zip) {
+void Write(const std::string& path, int width, int height, int channels, OIIO::TypeDesc type,
+           const void* data, bool zip) {
   if (width <= 0 || height <= 0) throw Error(path, "", "refusing to write an empty image");
   const fs::path parent = fs::path(path).parent_path();
   std::error_code ec;
@@ -54,12 +55,14 @@ std::unique_ptr<OIIO::ImageInput> Open(const std::string& path) {
   auto in = OIIO::ImageInput::open(path);
   if (!in) throw Error(path, "", "cannot read image: " + OIIO::geterror());
   const OIIO::ImageSpec& spec = in->spec();
-  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0) throw Error(path, "", "image is empty");
+  if (spec.width <= 0 || spec.height <= 0 || spec.nchannels <= 0)
+    throw Error(path, "", "image is empty");
   return in;
 }
 
 // Decodes channels [0, channels) as `type` into `data`, replicating channel 0 for grey input.
-void Decode(const std::string& path, OIIO::ImageInput& in, int channels, OIIO::TypeDesc type, void* data) {
+void Decode(const std::string& path, OIIO::ImageInput& in, int channels, OIIO::TypeDesc type,
+            void* data) {
   const int have = in.spec().nchannels;
   const int take = std::min(have, channels);
   const size_t elem = type.size();
@@ -71,7 +74,8 @@ void Decode(const std::string& path, OIIO::ImageInput& in, int channels, OIIO::T
     auto* bytes = static_cast<unsigned char*>(data);
     const size_t n = static_cast<size_t>(in.spec().width) * in.spec().height;
     for (size_t i = 0; i < n; ++i) {
-      for (int c = take; c < channels; ++c) std::memcpy(bytes + (i * channels + c) * elem, bytes + i * channels * elem, elem);
+      for (int c = take; c < channels; ++c)
+        std::memcpy(bytes + (i * channels + c) * elem, bytes + i * channels * elem, elem);
     }
   }
 }
@@ -92,7 +96,8 @@ void WriteImage(const std::string& path, const Image<float>& image) {
 
 void WriteIndexImage(const std::string& path, const Image<int32_t>& image) {
   std::vector<uint32_t> shifted(image.pixels.size());
-  for (size_t i = 0; i < shifted.size(); ++i) shifted[i] = static_cast<uint32_t>(image.pixels[i]) + 1u;
+  for (size_t i = 0; i < shifted.size(); ++i)
+    shifted[i] = static_cast<uint32_t>(image.pixels[i]) + 1u;
   Write(path, image.width, image.height, 1, OIIO::TypeDesc::UINT32, shifted.data(), true);
 }
 
@@ -115,7 +120,8 @@ Image<int32_t> ReadIndexImage(const std::string& path) {
   Image<uint32_t> shifted(in->spec().width, in->spec().height, 0u);
   Decode(path, *in, 1, OIIO::TypeDesc::UINT32, shifted.pixels.data());
   Image<int32_t> image(shifted.width, shifted.height, -1);
-  for (size_t i = 0; i < image.pixels.size(); ++i) image.pixels[i] = static_cast<int32_t>(shifted.pixels[i] - 1u);
+  for (size_t i = 0; i < image.pixels.size(); ++i)
+    image.pixels[i] = static_cast<int32_t>(shifted.pixels[i] - 1u);
   return image;
 }
 

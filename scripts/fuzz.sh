@@ -81,7 +81,7 @@ describe_crash() {
   detail="$(grep -m1 -E 'what\(\):|runtime error:|^(READ|WRITE) of size|out-of-memory|-timeout|leak of' <<<"$out" |
     sed -E 's/^ +//' | cut -c1-300 || true)"
   kind="${kind/terminate called after throwing an instance of/uncaught}"
-  kind="$(sed -E 's/^runtime error: ([^0-9]*).*/UBSan: \1/' <<<"${kind:-no report on rerun (flaky?)}")"
+  kind="$(sed -E 's/^runtime error: ([^:]*).*/UBSan: \1/' <<<"${kind:-no report on rerun (flaky?)}")"
   frame="$(grep -E '^ +#[0-9]+ 0x[0-9a-f]+ in ' <<<"$out" | grep -F "$root/" | grep -vF "$root/fuzz/" |
     head -1 | sed -E 's/^ +#[0-9]+ 0x[0-9a-f]+ in //; s#'"$root"'/##' || true)"
   echo "${kind} at ${frame:-no project frame}"
@@ -107,7 +107,6 @@ for format in "${formats[@]}"; do
     -rss_limit_mb=2048 -malloc_limit_mb=1024 -dict="$root/fuzz/dict/$format.dict" \
     -artifact_prefix="$dir/crashes/" "$dir/corpus" >"$dir/fuzz.log" 2>&1 || true
   elapsed=$((SECONDS - start))
-  clear_scratch
   last="$(grep -E '^#[0-9]+: cov:' "$dir/fuzz.log" | tail -1 || true)"
   execs="$(sed -E 's/^#([0-9]+):.*/\1/' <<<"${last:-#0:}")"
   failures="$(sed -nE 's/.*oom\/timeout\/crash: ([0-9]+\/[0-9]+\/[0-9]+).*/\1/p' <<<"$last")"
@@ -138,6 +137,7 @@ for format in "${formats[@]}"; do
     done
     unset smallest count size detail
   fi
+  clear_scratch
   summary+=("$(printf '%-14s %10s executions %7s/s   crash files: %s' "$format" "$execs" "$rate" "${#new[@]}")")
 done
 

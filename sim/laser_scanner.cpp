@@ -9,31 +9,39 @@ namespace {
 
 constexpr double kDeg = M_PI / 180.0;
 
-// Laser returns are processed in blocks of whole columns so memory stays bounded for millions of rays.
+// Laser returns are processed in blocks of whole columns so memory stays bounded for millions of
+// rays.
 constexpr int kColumnsPerBlock = 64;
 
 }  // namespace
 
 void LaserScannerOptions::Check() const {
   if (!(instrument_height > 0) || !(angular_step_deg > 0.001 && angular_step_deg <= 10) ||
-      !(min_elevation_deg >= -90 && min_elevation_deg < max_elevation_deg && max_elevation_deg <= 90) ||
-      !(min_range >= 0 && min_range < max_range) || !(range_noise >= 0) || !(range_noise_ppm >= 0)) {
+      !(min_elevation_deg >= -90 && min_elevation_deg < max_elevation_deg &&
+        max_elevation_deg <= 90) ||
+      !(min_range >= 0 && min_range < max_range) || !(range_noise >= 0) ||
+      !(range_noise_ppm >= 0)) {
     throw std::invalid_argument("LaserScannerOptions: out of range");
   }
 }
 
-int LaserScannerOptions::NumColumns() const { return static_cast<int>(std::lround(360.0 / angular_step_deg)); }
+int LaserScannerOptions::NumColumns() const {
+  return static_cast<int>(std::lround(360.0 / angular_step_deg));
+}
 
 int LaserScannerOptions::NumRows() const {
-  return static_cast<int>(std::floor((max_elevation_deg - min_elevation_deg) / angular_step_deg + 1e-9)) + 1;
+  return static_cast<int>(
+             std::floor((max_elevation_deg - min_elevation_deg) / angular_step_deg + 1e-9)) +
+         1;
 }
 
 void PriorPoseOptions::Check() const {
-  if (!(position_sigma >= 0) || !(heading_sigma_deg >= 0)) throw std::invalid_argument("PriorPoseOptions");
+  if (!(position_sigma >= 0) || !(heading_sigma_deg >= 0))
+    throw std::invalid_argument("PriorPoseOptions");
 }
 
-geom::Scan SimulateScan(const ViewRenderer& renderer, const geom::Rigid3& world_from_scan, bool indoor,
-                        const LaserScannerOptions& options, uint64_t seed) {
+geom::Scan SimulateScan(const ViewRenderer& renderer, const geom::Rigid3& world_from_scan,
+                        bool indoor, const LaserScannerOptions& options, uint64_t seed) {
   options.Check();
   const int cols = options.NumColumns();
   const int rows = options.NumRows();
@@ -93,26 +101,31 @@ geom::Scan SimulateScan(const ViewRenderer& renderer, const geom::Rigid3& world_
       const double sigma = options.range_noise + options.range_noise_ppm * 1e-6 * range;
       const float noisy = static_cast<float>(range + sigma * normal(rng));
       const Eigen::Vector3f dir_in_scan(cos_el[r] * std::cos(c * 2.0f * float(M_PI) / cols),
-                                        cos_el[r] * std::sin(c * 2.0f * float(M_PI) / cols), sin_el[r]);
+                                        cos_el[r] * std::sin(c * 2.0f * float(M_PI) / cols),
+                                        sin_el[r]);
       const int face = static_cast<int>(hit.prim_id);
-      const Rgb radiance = renderer.Radiance(face, hit.u, hit.v, rays[i].direction, shadowed[i] != 0);
+      const Rgb radiance =
+          renderer.Radiance(face, hit.u, hit.v, rays[i].direction, shadowed[i] != 0);
       const float incidence = std::abs(hit.normal.dot(rays[i].direction));
       scan.points.xyz.push_back(noisy * dir_in_scan);
       scan.points.rgb.push_back(ViewRenderer::ToSrgb8(exposure * radiance));
-      scan.points.intensity.push_back(std::clamp(Luminance(renderer.Albedo(face, hit.u, hit.v)) * incidence, 0.0f, 1.0f));
+      scan.points.intensity.push_back(
+          std::clamp(Luminance(renderer.Albedo(face, hit.u, hit.v)) * incidence, 0.0f, 1.0f));
       scan.grid_index.push_back(static_cast<uint32_t>(r) * cols + static_cast<uint32_t>(c));
     }
   }
   return scan;
 }
 
-geom::Rigid3 PerturbPrior(const geom::Rigid3& pose, const PriorPoseOptions& options, uint64_t seed) {
+geom::Rigid3 PerturbPrior(const geom::Rigid3& pose, const PriorPoseOptions& options,
+                          uint64_t seed) {
   options.Check();
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> normal(0.0, 1.0);
   // Level the instrument: keep only the heading of the true rotation, then add the compass error.
   const Eigen::Vector3d x_axis = pose.rotation * Eigen::Vector3d::UnitX();
-  const double heading = std::atan2(x_axis.y(), x_axis.x()) + options.heading_sigma_deg * kDeg * normal(rng);
+  const double heading =
+      std::atan2(x_axis.y(), x_axis.x()) + options.heading_sigma_deg * kDeg * normal(rng);
   geom::Rigid3 prior;
   prior.rotation = Eigen::Quaterniond(Eigen::AngleAxisd(heading, Eigen::Vector3d::UnitZ()));
   // One draw per statement: the order of evaluation of function arguments is unspecified.

@@ -15,8 +15,8 @@ int StepCount(double min, double max, double step) {
   return static_cast<int>(std::floor((max - min) / step + 1e-9)) + 1;
 }
 
-geom::Rigid3 FromAxes(const Eigen::Vector3d& centre, const Eigen::Vector3d& right, const Eigen::Vector3d& down,
-                      const Eigen::Vector3d& forward) {
+geom::Rigid3 FromAxes(const Eigen::Vector3d& centre, const Eigen::Vector3d& right,
+                      const Eigen::Vector3d& down, const Eigen::Vector3d& forward) {
   Eigen::Matrix3d world_from_cam;
   world_from_cam << right, down, forward;
   const Eigen::Quaterniond r(world_from_cam.transpose());
@@ -36,32 +36,36 @@ std::vector<double> Spread(double lo, double hi, double spacing) {
 
 void GroundRigOptions::Check() const {
   if (!(grid_spacing > 0) || !(camera_height > 0) || width <= 0 || height <= 0 || !(focal_mm > 0) ||
-      !(sensor_width_mm > 0) || !(pitch_step_deg > 0) || !(yaw_step_deg > 0) || max_pitch_deg < min_pitch_deg ||
-      max_yaw_deg < min_yaw_deg || std::abs(min_pitch_deg) >= 90 || std::abs(max_pitch_deg) >= 90) {
+      !(sensor_width_mm > 0) || !(pitch_step_deg > 0) || !(yaw_step_deg > 0) ||
+      max_pitch_deg < min_pitch_deg || max_yaw_deg < min_yaw_deg || std::abs(min_pitch_deg) >= 90 ||
+      std::abs(max_pitch_deg) >= 90) {
     throw std::invalid_argument("GroundRigOptions: out of range");
   }
 }
 
 void AerialRigOptions::Check() const {
-  if (!(altitude > 0) || !(oblique_deg >= 0 && oblique_deg < 80) || !(forward_overlap >= 0 && forward_overlap < 1) ||
-      !(side_overlap >= 0 && side_overlap < 1) || width <= 0 || height <= 0 || !(focal_mm > 0) ||
-      !(sensor_width_mm > 0)) {
+  if (!(altitude > 0) || !(oblique_deg >= 0 && oblique_deg < 80) ||
+      !(forward_overlap >= 0 && forward_overlap < 1) || !(side_overlap >= 0 && side_overlap < 1) ||
+      width <= 0 || height <= 0 || !(focal_mm > 0) || !(sensor_width_mm > 0)) {
     throw std::invalid_argument("AerialRigOptions: out of range");
   }
 }
 
-geom::Camera CameraFromLens(uint32_t camera_id, int width, int height, double focal_mm, double sensor_width_mm) {
+geom::Camera CameraFromLens(uint32_t camera_id, int width, int height, double focal_mm,
+                            double sensor_width_mm) {
   const double f = focal_mm / sensor_width_mm * width;
   return geom::Camera::Pinhole(camera_id, width, height, f, f, 0.5 * width, 0.5 * height);
 }
 
 geom::Rigid3 LookFromYawPitch(const Eigen::Vector3d& centre, double yaw, double pitch) {
-  const Eigen::Vector3d forward(std::cos(pitch) * std::cos(yaw), std::cos(pitch) * std::sin(yaw), std::sin(pitch));
+  const Eigen::Vector3d forward(std::cos(pitch) * std::cos(yaw), std::cos(pitch) * std::sin(yaw),
+                                std::sin(pitch));
   const Eigen::Vector3d right = Eigen::Vector3d(std::sin(yaw), -std::cos(yaw), 0.0);
   return FromAxes(centre, right, forward.cross(right), forward);
 }
 
-geom::Rigid3 LookAt(const Eigen::Vector3d& centre, const Eigen::Vector3d& target, const Eigen::Vector3d& up) {
+geom::Rigid3 LookAt(const Eigen::Vector3d& centre, const Eigen::Vector3d& target,
+                    const Eigen::Vector3d& up) {
   const Eigen::Vector3d forward = (target - centre).normalized();
   Eigen::Vector3d right = forward.cross(up);
   if (right.norm() < 1e-6) right = forward.cross(Eigen::Vector3d::UnitY());
@@ -69,11 +73,13 @@ geom::Rigid3 LookAt(const Eigen::Vector3d& centre, const Eigen::Vector3d& target
   return FromAxes(centre, right, forward.cross(right), forward);
 }
 
-std::vector<CapturedView> GroundStationViews(const GroundStation& station, const geom::Camera& camera,
+std::vector<CapturedView> GroundStationViews(const GroundStation& station,
+                                             const geom::Camera& camera,
                                              const GroundRigOptions& options) {
   options.Check();
   const Eigen::Vector3d centre = station.floor_point + Eigen::Vector3d(0, 0, options.camera_height);
-  const int pitches = StepCount(options.min_pitch_deg, options.max_pitch_deg, options.pitch_step_deg);
+  const int pitches =
+      StepCount(options.min_pitch_deg, options.max_pitch_deg, options.pitch_step_deg);
   const int yaws = StepCount(options.min_yaw_deg, options.max_yaw_deg, options.yaw_step_deg);
   std::vector<CapturedView> views;
   views.reserve(pitches * yaws);
@@ -84,8 +90,9 @@ std::vector<CapturedView> GroundStationViews(const GroundStation& station, const
       std::snprintf(name, sizeof(name), "g%04d_p%d_y%d.png", station.id, p, y);
       view.name = name;
       view.camera = camera;
-      view.cam_from_world = LookFromYawPitch(centre, (options.min_yaw_deg + y * options.yaw_step_deg) * kDeg,
-                                             (options.min_pitch_deg + p * options.pitch_step_deg) * kDeg);
+      view.cam_from_world =
+          LookFromYawPitch(centre, (options.min_yaw_deg + y * options.yaw_step_deg) * kDeg,
+                           (options.min_pitch_deg + p * options.pitch_step_deg) * kDeg);
       view.station = station.id;
       view.indoor = station.indoor;
       views.push_back(std::move(view));
@@ -94,9 +101,9 @@ std::vector<CapturedView> GroundStationViews(const GroundStation& station, const
   return views;
 }
 
-std::vector<CapturedView> AerialViews(const Eigen::Vector2d& site_min, const Eigen::Vector2d& site_max,
-                                      double ground_z, const geom::Camera& camera,
-                                      const AerialRigOptions& options) {
+std::vector<CapturedView> AerialViews(const Eigen::Vector2d& site_min,
+                                      const Eigen::Vector2d& site_max, double ground_z,
+                                      const geom::Camera& camera, const AerialRigOptions& options) {
   options.Check();
   const double h = options.altitude;
   // Nadir footprint: across track the image width, along track (north, +Y) the image height.
@@ -109,8 +116,10 @@ std::vector<CapturedView> AerialViews(const Eigen::Vector2d& site_min, const Eig
   std::vector<CapturedView> views;
   auto add_path = [&](int path, const Eigen::Vector2d& look_dir, double stretch) {
     const Eigen::Vector2d offset = -h * std::tan(path == 0 ? 0.0 : tilt) * look_dir;
-    const auto xs = Spread(site_min.x(), site_max.x(), (1 - options.side_overlap) * across * stretch);
-    const auto ys = Spread(site_min.y(), site_max.y(), (1 - options.forward_overlap) * along * stretch);
+    const auto xs =
+        Spread(site_min.x(), site_max.x(), (1 - options.side_overlap) * across * stretch);
+    const auto ys =
+        Spread(site_min.y(), site_max.y(), (1 - options.forward_overlap) * along * stretch);
     int index = 0;
     for (size_t i = 0; i < xs.size(); ++i) {
       for (size_t k = 0; k < ys.size(); ++k) {
@@ -124,7 +133,8 @@ std::vector<CapturedView> AerialViews(const Eigen::Vector2d& site_min, const Eig
         view.name = name;
         view.camera = camera;
         const Eigen::Vector3d centre(position.x(), position.y(), ground_z + h);
-        view.cam_from_world = LookAt(centre, Eigen::Vector3d(footprint.x(), footprint.y(), ground_z));
+        view.cam_from_world =
+            LookAt(centre, Eigen::Vector3d(footprint.x(), footprint.y(), ground_z));
         view.aerial = true;
         view.flight_path = path;
         views.push_back(std::move(view));

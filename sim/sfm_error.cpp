@@ -22,13 +22,15 @@ Eigen::Vector3d RandomUnit(std::mt19937_64& rng) {
 }  // namespace
 
 void SfmErrorOptions::Check() const {
-  if (!(scale_error >= 0 && scale_error < 0.5) || !(rotation_error_deg >= 0) || !(translation_error >= 0) ||
-      !(drift_translation >= 0) || !(drift_rotation_deg >= 0) || !(drift_wavelength > 0)) {
+  if (!(scale_error >= 0 && scale_error < 0.5) || !(rotation_error_deg >= 0) ||
+      !(translation_error >= 0) || !(drift_translation >= 0) || !(drift_rotation_deg >= 0) ||
+      !(drift_wavelength > 0)) {
     throw std::invalid_argument("SfmErrorOptions: out of range");
   }
 }
 
-SfmError::SfmError(const SfmErrorOptions& options, const Eigen::Vector3d& anchor, double radius, uint64_t seed)
+SfmError::SfmError(const SfmErrorOptions& options, const Eigen::Vector3d& anchor, double radius,
+                   uint64_t seed)
     : options_(options), anchor_(anchor), radius_(std::max(radius, 1e-6)) {
   options.Check();
   std::mt19937_64 rng(seed);
@@ -48,7 +50,8 @@ SfmError::SfmError(const SfmErrorOptions& options, const Eigen::Vector3d& anchor
 }
 
 Eigen::Vector3d SfmError::Field(const Eigen::Vector3d& x, int component_offset) const {
-  // Each component is a normalized sum of plane waves, in [-1, 1], scaled by distance from the anchor.
+  // Each component is a normalized sum of plane waves, in [-1, 1], scaled by distance from the
+  // anchor.
   Eigen::Vector3d f;
   for (int c = 0; c < 3; ++c) {
     double sum = 0.0;
@@ -66,15 +69,17 @@ geom::Rigid3 SfmError::DriftAt(const Eigen::Vector3d& centre) const {
   const Eigen::Vector3d tau = options_.drift_translation * Field(centre, 0);
   const Eigen::Vector3d omega = options_.drift_rotation_deg * kDeg * Field(centre, 9);
   const double angle = omega.norm();
-  const Eigen::Quaterniond r =
-      angle > 0 ? Eigen::Quaterniond(Eigen::AngleAxisd(angle, omega / angle)) : Eigen::Quaterniond::Identity();
+  const Eigen::Quaterniond r = angle > 0
+                                   ? Eigen::Quaterniond(Eigen::AngleAxisd(angle, omega / angle))
+                                   : Eigen::Quaterniond::Identity();
   // A rotation about the centre, then the translation: x -> r (x - c) + c + tau.
   return geom::Rigid3(r, centre + tau - r * centre);
 }
 
 geom::Rigid3 SfmError::SfmPose(const geom::Rigid3& cam_from_world) const {
   const Eigen::Vector3d centre = cam_from_world.Origin();
-  // drifted_from_world moves the camera; its pose in the drifted world is cam_from_world * world_from_drifted.
+  // drifted_from_world moves the camera; its pose in the drifted world is cam_from_world *
+  // world_from_drifted.
   const geom::Rigid3 cam_from_drifted = cam_from_world * DriftAt(centre).Inverse();
   return sfm_from_world_.TransformPose(cam_from_drifted);
 }

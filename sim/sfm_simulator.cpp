@@ -18,15 +18,15 @@ namespace scanmerge::sim {
 namespace {
 
 constexpr int kDescriptorSize = 128;
-constexpr int kCoarseFactor = 8;   // coarse depth maps for pair selection
+constexpr int kCoarseFactor = 8;  // coarse depth maps for pair selection
 constexpr int kOverlapSamples = 100;
 
 using Descriptors = Eigen::Matrix<float, kDescriptorSize, Eigen::Dynamic>;
 
 struct Feature {
-  Eigen::Vector2d xy;        // COLMAP pixel coordinates (top-left pixel centre at 0.5, 0.5)
-  float size = 0.0f;         // SIFT keypoint diameter, px
-  Eigen::Vector3d world;     // true surface point; NaN where the sky was seen
+  Eigen::Vector2d xy;     // COLMAP pixel coordinates (top-left pixel centre at 0.5, 0.5)
+  float size = 0.0f;      // SIFT keypoint diameter, px
+  Eigen::Vector3d world;  // true surface point; NaN where the sky was seen
   int32_t face = -1;
   geom::Rgb8 color{0, 0, 0};
   bool HasPoint() const { return std::isfinite(world.x()); }
@@ -40,7 +40,7 @@ struct ImageData {
 };
 
 struct Match {
-  int a, b;       // feature indices
+  int a, b;  // feature indices
   bool correct;
 };
 
@@ -63,7 +63,8 @@ void ParallelFor(size_t n, int threads, Fn fn) {
 }
 
 // Projects a world point; false when behind the camera.
-bool Project(const CapturedView& view, const Eigen::Vector3d& world, Eigen::Vector2d* xy, double* depth) {
+bool Project(const CapturedView& view, const Eigen::Vector3d& world, Eigen::Vector2d* xy,
+             double* depth) {
   const Eigen::Vector3d in_cam = view.cam_from_world * world;
   if (in_cam.z() <= 1e-6) return false;
   *xy = view.camera.ImgFromCam(in_cam);
@@ -82,17 +83,20 @@ Eigen::Matrix3d FundamentalMatrix(const CapturedView& a, const CapturedView& b) 
   Eigen::Matrix3d tx;
   tx << 0, -t.z(), t.y(), t.z(), 0, -t.x(), -t.y(), t.x(), 0;
   const Eigen::Matrix3d essential = tx * b_from_a.rotation.toRotationMatrix();
-  return b.camera.CalibrationMatrix().transpose().inverse() * essential * a.camera.CalibrationMatrix().inverse();
+  return b.camera.CalibrationMatrix().transpose().inverse() * essential *
+         a.camera.CalibrationMatrix().inverse();
 }
 
 double LineDistance(const Eigen::Vector3d& line, const Eigen::Vector2d& xy) {
-  return std::abs(line.x() * xy.x() + line.y() * xy.y() + line.z()) / std::hypot(line.x(), line.y());
+  return std::abs(line.x() * xy.x() + line.y() * xy.y() + line.z()) /
+         std::hypot(line.x(), line.y());
 }
 
 // Mutual nearest neighbours by descriptor distance that pass Lowe's ratio test both ways, from one
-// matrix product: |a - b|^2 = |a|^2 + |b|^2 - 2 a.b. Exhaustive, so the ratio test sees every feature
-// of the other image, as real matching does; returns pairs (feature of a, feature of b).
-std::vector<std::pair<int, int>> MutualRatioMatches(const ImageData& a, const ImageData& b, double ratio) {
+// matrix product: |a - b|^2 = |a|^2 + |b|^2 - 2 a.b. Exhaustive, so the ratio test sees every
+// feature of the other image, as real matching does; returns pairs (feature of a, feature of b).
+std::vector<std::pair<int, int>> MutualRatioMatches(const ImageData& a, const ImageData& b,
+                                                    double ratio) {
   const Eigen::Index na = a.descriptors.cols(), nb = b.descriptors.cols();
   std::vector<std::pair<int, int>> matches;
   if (na < 2 || nb < 2) return matches;
@@ -138,7 +142,8 @@ std::vector<std::pair<int, int>> MutualRatioMatches(const ImageData& a, const Im
 }
 
 // Whether features fa (in a) and fb (in b) see the same surface point.
-bool SamePoint(const ImageData& a, const Feature& fa, const ImageData& b, const Feature& fb, double tolerance) {
+bool SamePoint(const ImageData& a, const Feature& fa, const ImageData& b, const Feature& fb,
+               double tolerance) {
   if (!fa.HasPoint() || !fb.HasPoint()) return false;
   Eigen::Vector2d xy;
   double depth;
@@ -157,7 +162,8 @@ struct UnionFind {
   void Union(uint32_t a, uint32_t b) {
     a = Find(a);
     b = Find(b);
-    if (a != b) parent[std::max(a, b)] = std::min(a, b);  // the smaller id is the root: order-independent
+    if (a != b)
+      parent[std::max(a, b)] = std::min(a, b);  // the smaller id is the root: order-independent
   }
 };
 
@@ -218,7 +224,8 @@ double ReprojectionError(const Observation& o, const std::vector<geom::Rigid3>& 
 }  // namespace
 
 void SfmSimulatorOptions::Check() const {
-  if (max_features <= 0 || !(contrast_threshold > 0) || !(ratio > 0 && ratio <= 1) || !(epipolar_threshold > 0) || !(correct_tolerance > 0) ||
+  if (max_features <= 0 || !(contrast_threshold > 0) || !(ratio > 0 && ratio <= 1) ||
+      !(epipolar_threshold > 0) || !(correct_tolerance > 0) ||
       !(min_overlap >= 0 && min_overlap <= 1) || max_pairs_per_image <= 0 || !(pixel_noise >= 0) ||
       !(max_reprojection_error > 0) || !(min_triangulation_angle_deg >= 0) || threads < 0 ||
       min_pair_inliers < 0) {
@@ -235,7 +242,8 @@ struct SfmSimulator::Impl {
 SfmSimulator::SfmSimulator(const SfmSimulatorOptions& options) : impl_(std::make_unique<Impl>()) {
   options.Check();
   impl_->options = options;
-  if (impl_->options.threads == 0) impl_->options.threads = std::max(1u, std::thread::hardware_concurrency());
+  if (impl_->options.threads == 0)
+    impl_->options.threads = std::max(1u, std::thread::hardware_concurrency());
   impl_->sift = cv::SIFT::create(options.max_features, 3, options.contrast_threshold);
 }
 
@@ -249,7 +257,8 @@ void SfmSimulator::AddImage(const CapturedView& view, const RenderedView& render
   for (int y = 0; y < h; ++y) {
     for (int x = 0; x < w; ++x) {
       const geom::Rgb8& c = rendered.rgb(x, y);
-      grey.at<uint8_t>(y, x) = static_cast<uint8_t>((2126 * c[0] + 7152 * c[1] + 722 * c[2] + 5000) / 10000);
+      grey.at<uint8_t>(y, x) =
+          static_cast<uint8_t>((2126 * c[0] + 7152 * c[1] + 722 * c[2] + 5000) / 10000);
     }
   }
   std::vector<cv::KeyPoint> keypoints;
@@ -260,7 +269,8 @@ void SfmSimulator::AddImage(const CapturedView& view, const RenderedView& render
   data.view = view;
   data.features.reserve(keypoints.size());
   data.descriptors.resize(kDescriptorSize, static_cast<Eigen::Index>(keypoints.size()));
-  const Eigen::Matrix3d world_from_cam = view.cam_from_world.rotation.conjugate().toRotationMatrix();
+  const Eigen::Matrix3d world_from_cam =
+      view.cam_from_world.rotation.conjugate().toRotationMatrix();
   const Eigen::Vector3d centre = view.cam_from_world.Origin();
   for (size_t k = 0; k < keypoints.size(); ++k) {
     Feature f;
@@ -269,9 +279,9 @@ void SfmSimulator::AddImage(const CapturedView& view, const RenderedView& render
     f.size = keypoints[k].size;
     const int px = std::clamp(static_cast<int>(std::lround(keypoints[k].pt.x)), 0, w - 1);
     const int py = std::clamp(static_cast<int>(std::lround(keypoints[k].pt.y)), 0, h - 1);
-    // The z-depth under the keypoint's sub-pixel position: inverse depth is linear in the image over
-    // a plane, so interpolating it between the four pixel centres around the keypoint is exact on
-    // planar faces; where those straddle the sky or a depth edge, the nearest pixel's depth.
+    // The z-depth under the keypoint's sub-pixel position: inverse depth is linear in the image
+    // over a plane, so interpolating it between the four pixel centres around the keypoint is exact
+    // on planar faces; where those straddle the sky or a depth edge, the nearest pixel's depth.
     float depth = rendered.depth(px, py);
     if (w > 1 && h > 1) {
       const int x0 = std::clamp(static_cast<int>(std::floor(keypoints[k].pt.x)), 0, w - 2);
@@ -294,14 +304,17 @@ void SfmSimulator::AddImage(const CapturedView& view, const RenderedView& render
       f.world = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
     }
     data.features.push_back(f);
-    for (int d = 0; d < kDescriptorSize; ++d) data.descriptors(d, k) = descriptors.at<float>(static_cast<int>(k), d);
+    for (int d = 0; d < kDescriptorSize; ++d)
+      data.descriptors(d, k) = descriptors.at<float>(static_cast<int>(k), d);
   }
-  const int cw = (w + kCoarseFactor - 1) / kCoarseFactor, ch = (h + kCoarseFactor - 1) / kCoarseFactor;
+  const int cw = (w + kCoarseFactor - 1) / kCoarseFactor,
+            ch = (h + kCoarseFactor - 1) / kCoarseFactor;
   data.coarse_depth = render::Image<float>(cw, ch, std::numeric_limits<float>::infinity());
   for (int y = 0; y < ch; ++y) {
     for (int x = 0; x < cw; ++x) {
-      data.coarse_depth(x, y) = rendered.depth(std::min(w - 1, x * kCoarseFactor + kCoarseFactor / 2),
-                                               std::min(h - 1, y * kCoarseFactor + kCoarseFactor / 2));
+      data.coarse_depth(x, y) =
+          rendered.depth(std::min(w - 1, x * kCoarseFactor + kCoarseFactor / 2),
+                         std::min(h - 1, y * kCoarseFactor + kCoarseFactor / 2));
     }
   }
   impl_->images.push_back(std::move(data));
@@ -335,7 +348,8 @@ SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
         double depth;
         if (!Project(b.view, f->world, &xy, &depth) || !InImage(b.view.camera, xy)) continue;
         const int cx = std::min(b.coarse_depth.width - 1, static_cast<int>(xy.x() / kCoarseFactor));
-        const int cy = std::min(b.coarse_depth.height - 1, static_cast<int>(xy.y() / kCoarseFactor));
+        const int cy =
+            std::min(b.coarse_depth.height - 1, static_cast<int>(xy.y() / kCoarseFactor));
         if (depth <= b.coarse_depth(cx, cy) * 1.05 + 0.05) ++seen;
       }
       visible[ia][ib] = static_cast<float>(seen) / samples.size();
@@ -370,13 +384,15 @@ SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
     const ImageData& a = images[pairs[p].first];
     const ImageData& b = images[pairs[p].second];
     const Eigen::Matrix3d f_ba = FundamentalMatrix(a.view, b.view);  // x_b^T F x_a = 0
-    // Images from one station share their centre: no epipolar geometry, a homography maps one onto the
-    // other (COLMAP verifies such panoramic pairs the same way).
-    const bool panoramic = (a.view.cam_from_world.Origin() - b.view.cam_from_world.Origin()).norm() < 1e-6;
-    const Eigen::Matrix3d h_ba = b.view.camera.CalibrationMatrix() *
-                                 (b.view.cam_from_world.rotation * a.view.cam_from_world.rotation.conjugate())
-                                     .toRotationMatrix() *
-                                 a.view.camera.CalibrationMatrix().inverse();
+    // Images from one station share their centre: no epipolar geometry, a homography maps one onto
+    // the other (COLMAP verifies such panoramic pairs the same way).
+    const bool panoramic =
+        (a.view.cam_from_world.Origin() - b.view.cam_from_world.Origin()).norm() < 1e-6;
+    const Eigen::Matrix3d h_ba =
+        b.view.camera.CalibrationMatrix() *
+        (b.view.cam_from_world.rotation * a.view.cam_from_world.rotation.conjugate())
+            .toRotationMatrix() *
+        a.view.camera.CalibrationMatrix().inverse();
     PairMatches& out = pair_matches[p];
     out.image_a = pairs[p].first;
     out.image_b = pairs[p].second;
@@ -386,9 +402,10 @@ SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
       const Feature& fa = a.features[i];
       const Feature& fb = b.features[k];
       const bool correct = SamePoint(a, fa, b, fb, options.correct_tolerance);
-      const double d = panoramic ? ((h_ba * fa.xy.homogeneous()).hnormalized() - fb.xy).norm()
-                                 : std::max(LineDistance(f_ba * fa.xy.homogeneous(), fb.xy),
-                                            LineDistance(f_ba.transpose() * fb.xy.homogeneous(), fa.xy));
+      const double d = panoramic
+                           ? ((h_ba * fa.xy.homogeneous()).hnormalized() - fb.xy).norm()
+                           : std::max(LineDistance(f_ba * fa.xy.homogeneous(), fb.xy),
+                                      LineDistance(f_ba.transpose() * fb.xy.homogeneous(), fa.xy));
       const bool verified = options.keep_wrong_matches ? d <= options.epipolar_threshold : correct;
       if (verified) out.matches.push_back({i, k, correct});
     }
@@ -398,7 +415,8 @@ SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
 
   // 3. Tracks: connected features, at most one per image (the lowest feature id wins a conflict).
   std::vector<uint32_t> offset(n + 1, 0);
-  for (int i = 0; i < n; ++i) offset[i + 1] = offset[i] + static_cast<uint32_t>(images[i].features.size());
+  for (int i = 0; i < n; ++i)
+    offset[i + 1] = offset[i] + static_cast<uint32_t>(images[i].features.size());
   UnionFind sets(offset[n]);
   std::vector<uint8_t> matched(offset[n], 0);
   for (const PairMatches& pm : pair_matches) {
@@ -420,14 +438,16 @@ SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
   std::vector<geom::Rigid3> sfm_poses(n);
   for (int i = 0; i < n; ++i) sfm_poses[i] = error.SfmPose(images[i].view.cam_from_world);
   auto image_of = [&](uint32_t id) {
-    return static_cast<int>(std::upper_bound(offset.begin(), offset.end(), id) - offset.begin()) - 1;
+    return static_cast<int>(std::upper_bound(offset.begin(), offset.end(), id) - offset.begin()) -
+           1;
   };
 
   // Observed 2D positions of every feature (noisy where they are in a point).
   std::vector<Eigen::Vector2d> observed(offset[n]);
   std::vector<uint64_t> point_of(offset[n], geom::kInvalidPoint3DId);
   for (int i = 0; i < n; ++i) {
-    for (size_t k = 0; k < images[i].features.size(); ++k) observed[offset[i] + k] = images[i].features[k].xy;
+    for (size_t k = 0; k < images[i].features.size(); ++k)
+      observed[offset[i] + k] = images[i].features[k].xy;
   }
   double sum_r2 = 0.0, sum_dof = 0.0;
   uint64_t next_point_id = 1;
@@ -459,10 +479,11 @@ SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
       const Feature& f = image.features[o.feature];
       Eigen::Vector2d xy;
       double depth;
-      const bool same = &f == canonical || (f.HasPoint() && Project(image.view, canonical->world, &xy, &depth) &&
-                                            (xy - f.xy).norm() <= options.correct_tolerance &&
-                                            (f.world - canonical->world).norm() <=
-                                                depth * options.correct_tolerance / image.view.camera.FocalX());
+      const bool same =
+          &f == canonical || (f.HasPoint() && Project(image.view, canonical->world, &xy, &depth) &&
+                              (xy - f.xy).norm() <= options.correct_tolerance &&
+                              (f.world - canonical->world).norm() <=
+                                  depth * options.correct_tolerance / image.view.camera.FocalX());
       if (&f == canonical) Project(image.view, canonical->world, &xy, &depth);
       // Verified with the true points, a track can still chain two features that are each within
       // the tolerance of a third but not of each other; without wrong matches, such a feature is
@@ -472,9 +493,9 @@ SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
         continue;
       }
       consistent &= same;
-      const double sigma = options.pixel_noise * (options.noise_scales_with_feature_size
-                                                      ? std::clamp(f.size / 4.0, 0.5, 4.0)
-                                                      : 1.0);
+      const double sigma =
+          options.pixel_noise *
+          (options.noise_scales_with_feature_size ? std::clamp(f.size / 4.0, 0.5, 4.0) : 1.0);
       const double nx = normal(rng);  // in order: argument evaluation order is unspecified
       const double ny = normal(rng);
       o.xy = (same ? xy : f.xy) + sigma * Eigen::Vector2d(nx, ny);
@@ -486,7 +507,8 @@ SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
     // Drop the observations beyond the reprojection threshold, once, as COLMAP's filter does.
     std::vector<Observation> kept;
     for (const Observation& o : obs) {
-      if (ReprojectionError(o, sfm_poses, images, point) <= options.max_reprojection_error) kept.push_back(o);
+      if (ReprojectionError(o, sfm_poses, images, point) <= options.max_reprojection_error)
+        kept.push_back(o);
     }
     if (kept.size() < 2) continue;
     if (kept.size() != obs.size() && !Triangulate(kept, sfm_poses, images, &point)) continue;
@@ -533,7 +555,8 @@ SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
   for (int i = 0; i < n; ++i) {
     const geom::Camera& c = images[i].view.camera;
     for (const geom::Camera& known : result.model.cameras) {
-      if (known.model == c.model && known.width == c.width && known.height == c.height && known.params == c.params) {
+      if (known.model == c.model && known.width == c.width && known.height == c.height &&
+          known.params == c.params) {
         camera_of[i] = known.camera_id;
       }
     }
@@ -558,7 +581,8 @@ SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
     result.model.images.Add(image.image_id, std::move(image));
   }
   summary.num_points = result.model.points3D.size();
-  summary.mean_track_length = summary.num_points == 0 ? 0.0 : double(summary.num_observations) / summary.num_points;
+  summary.mean_track_length =
+      summary.num_points == 0 ? 0.0 : double(summary.num_observations) / summary.num_points;
   summary.noise_estimate = sum_dof > 0 ? std::sqrt(sum_r2 / sum_dof) : 0.0;
   return result;
 }

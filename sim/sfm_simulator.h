@@ -1,10 +1,10 @@
-// A structure-from-motion simulator that does the feature work for real and gets the geometry wrong the
-// way SfM does. Each rendered image gives OpenCV SIFT keypoints whose true surface points come from the
-// rendered depth; overlapping image pairs are matched (ratio test, mutual check) and "geometrically
-// verified" against the true epipolar geometry, which keeps the wrong matches that real RANSAC keeps too
-// (those near the epipolar line, as on repeated bricks). Tracks are chained and triangulated from the
-// drifted SfM poses (sim/sfm_error.h) with pixel noise. Low-texture surfaces give few keypoints, so they
-// end up with few, noisy points by themselves.
+// A structure-from-motion simulator that does the feature work for real and gets the geometry wrong
+// the way SfM does. Each rendered image gives OpenCV SIFT keypoints whose true surface points come
+// from the rendered depth; overlapping image pairs are matched (ratio test, mutual check) and
+// "geometrically verified" against the true epipolar geometry, which keeps the wrong matches that
+// real RANSAC keeps too (those near the epipolar line, as on repeated bricks). Tracks are chained
+// and triangulated from the drifted SfM poses (sim/sfm_error.h) with pixel noise. Low-texture
+// surfaces give few keypoints, so they end up with few, noisy points by themselves.
 #pragma once
 
 #include <cstdint>
@@ -21,20 +21,24 @@
 namespace scanmerge::sim {
 
 struct SfmSimulatorOptions {
-  int max_features = 2000;              // SIFT keypoints per image, strongest first
-  double contrast_threshold = 0.02;     // SIFT's (OpenCV default 0.04): renders are cleaner than photos
-  double ratio = 0.8;                   // Lowe's ratio test
-  int min_pair_inliers = 15;            // verified matches a pair needs to count (COLMAP's default)
-  double epipolar_threshold = 4.0;      // px: matches farther from the true epipolar line are rejected
-  double correct_tolerance = 3.0;       // px: a match is right when it lands this close to the true point
-  double min_overlap = 0.2;             // share of A's features visible in B for the pair to be matched
-  int max_pairs_per_image = 12;         // the most-overlapping partners of each image
-  double pixel_noise = 0.5;             // px, sigma of the noise on each observation
-  bool noise_scales_with_feature_size = true;  // sigma * (keypoint size / 4 px): blobs localize worse
-  bool keep_wrong_matches = true;       // false: verified with the true point instead of the epipolar line
+  int max_features = 2000;  // SIFT keypoints per image, strongest first
+  double contrast_threshold =
+      0.02;                         // SIFT's (OpenCV default 0.04): renders are cleaner than photos
+  double ratio = 0.8;               // Lowe's ratio test
+  int min_pair_inliers = 15;        // verified matches a pair needs to count (COLMAP's default)
+  double epipolar_threshold = 4.0;  // px: matches farther from the true epipolar line are rejected
+  double correct_tolerance =
+      3.0;                       // px: a match is right when it lands this close to the true point
+  double min_overlap = 0.2;      // share of A's features visible in B for the pair to be matched
+  int max_pairs_per_image = 12;  // the most-overlapping partners of each image
+  double pixel_noise = 0.5;      // px, sigma of the noise on each observation
+  bool noise_scales_with_feature_size =
+      true;  // sigma * (keypoint size / 4 px): blobs localize worse
+  bool keep_wrong_matches =
+      true;  // false: verified with the true point instead of the epipolar line
   double max_reprojection_error = 4.0;  // px: observations beyond are dropped, as COLMAP filters
   double min_triangulation_angle_deg = 1.5;
-  int threads = 0;                      // 0: all hardware threads
+  int threads = 0;  // 0: all hardware threads
   void Check() const;
 };
 
@@ -42,7 +46,7 @@ struct SfmSimulatorOptions {
 struct SfmPointTruth {
   uint64_t point3D_id = 0;
   Eigen::Vector3d world = Eigen::Vector3d::Zero();  // the surface point its first observation saw
-  int32_t face = -1;                                 // the scene face there
+  int32_t face = -1;                                // the scene face there
   bool consistent = true;  // every observation sees that same point (no wrong match in the track)
 };
 
@@ -50,9 +54,9 @@ struct SfmSummary {
   int num_images = 0;
   size_t num_features = 0;
   size_t num_pairs = 0;
-  size_t num_matches = 0;        // after ratio test and mutual check
-  size_t num_verified = 0;       // after the epipolar check
-  size_t num_wrong_verified = 0; // verified but not the same surface point
+  size_t num_matches = 0;         // after ratio test and mutual check
+  size_t num_verified = 0;        // after the epipolar check
+  size_t num_wrong_verified = 0;  // verified but not the same surface point
   size_t num_points = 0;
   size_t num_observations = 0;
   double mean_track_length = 0.0;
@@ -61,8 +65,8 @@ struct SfmSummary {
 };
 
 struct SfmResult {
-  geom::Reconstruction model;       // in the SfM frame, COLMAP conventions
-  std::vector<SfmPointTruth> truth; // one per point, in model.points3D order
+  geom::Reconstruction model;        // in the SfM frame, COLMAP conventions
+  std::vector<SfmPointTruth> truth;  // one per point, in model.points3D order
   SfmSummary summary;
 };
 
@@ -71,8 +75,8 @@ class SfmSimulator {
   explicit SfmSimulator(const SfmSimulatorOptions& options);
   ~SfmSimulator();
 
-  // Extracts the features of one image; the image itself can be dropped afterwards. Views must share
-  // a camera object per rig: images with equal intrinsics get one COLMAP camera.
+  // Extracts the features of one image; the image itself can be dropped afterwards. Views must
+  // share a camera object per rig: images with equal intrinsics get one COLMAP camera.
   void AddImage(const CapturedView& view, const RenderedView& rendered);
   size_t NumImages() const;
 

@@ -30,25 +30,32 @@ constexpr float kSurfaceOffset = 1e-3f;
 }  // namespace
 
 void ViewRenderOptions::Check() const {
-  if (!(outdoor_exposure > 0) || !(indoor_brightness > 0) || !(shot_noise >= 0) || !(read_noise >= 0)) {
+  if (!(outdoor_exposure > 0) || !(indoor_brightness > 0) || !(shot_noise >= 0) ||
+      !(read_noise >= 0)) {
     throw std::invalid_argument("ViewRenderOptions: out of range");
   }
 }
 
-ViewRenderer::ViewRenderer(const Scene& scene, const render::RayCaster& caster, const ViewRenderOptions& options)
-    : scene_(scene), caster_(caster), options_(options), sun_(scene.lighting.sun_direction.normalized().cast<float>()) {
+ViewRenderer::ViewRenderer(const Scene& scene, const render::RayCaster& caster,
+                           const ViewRenderOptions& options)
+    : scene_(scene),
+      caster_(caster),
+      options_(options),
+      sun_(scene.lighting.sun_direction.normalized().cast<float>()) {
   options.Check();
 }
 
 float ViewRenderer::Exposure(bool indoor) const {
   if (!indoor) return options_.outdoor_exposure;
-  return options_.outdoor_exposure * options_.indoor_brightness / std::max(scene_.lighting.interior_level, 1e-3f);
+  return options_.outdoor_exposure * options_.indoor_brightness /
+         std::max(scene_.lighting.interior_level, 1e-3f);
 }
 
 Rgb ViewRenderer::Albedo(int face, float u, float v) const {
   const geom::Mesh& mesh = scene_.mesh;
   const Eigen::Vector3i& t = mesh.triangles[face];
-  const Eigen::Vector2f uv = (1.0f - u - v) * mesh.uvs[t[0]] + u * mesh.uvs[t[1]] + v * mesh.uvs[t[2]];
+  const Eigen::Vector2f uv =
+      (1.0f - u - v) * mesh.uvs[t[0]] + u * mesh.uvs[t[1]] + v * mesh.uvs[t[2]];
   return Evaluate(scene_.materials[mesh.material_ids[face]], uv);
 }
 
@@ -59,7 +66,8 @@ Rgb ViewRenderer::Sky(const Eigen::Vector3f& direction) const {
   return light.sky_color * (light.sky_intensity * (1.6f - 0.8f * up));
 }
 
-Rgb ViewRenderer::Radiance(int face, float u, float v, const Eigen::Vector3f& ray_direction, bool shadowed) const {
+Rgb ViewRenderer::Radiance(int face, float u, float v, const Eigen::Vector3f& ray_direction,
+                           bool shadowed) const {
   const Material& material = scene_.materials[scene_.mesh.material_ids[face]];
   const Rgb albedo = Albedo(face, u, v);
   if (material.emissive) return albedo;
@@ -97,13 +105,15 @@ std::vector<uint8_t> ViewRenderer::SunShadows(std::span<const Eigen::Vector3f> p
 
 geom::Rgb8 ViewRenderer::ToSrgb8(const Rgb& exposed) {
   geom::Rgb8 out;
-  for (int c = 0; c < 3; ++c) out[c] = static_cast<uint8_t>(std::lround(255.0f * SrgbEncode(exposed[c])));
+  for (int c = 0; c < 3; ++c)
+    out[c] = static_cast<uint8_t>(std::lround(255.0f * SrgbEncode(exposed[c])));
   return out;
 }
 
 RenderedView ViewRenderer::Render(const CapturedView& view, uint64_t seed) const {
   const render::Image<Eigen::Vector3f> directions = render::CameraRayDirections(view.camera);
-  const render::Image<render::Hit> hits = render::CastCameraHits(caster_, directions, view.cam_from_world);
+  const render::Image<render::Hit> hits =
+      render::CastCameraHits(caster_, directions, view.cam_from_world);
   const int w = hits.width, h = hits.height;
   const size_t n = hits.size();
   const Eigen::Quaternionf world_from_cam = view.cam_from_world.rotation.conjugate().cast<float>();

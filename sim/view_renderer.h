@@ -1,7 +1,7 @@
-// The synthetic world's camera: Embree casts the rays, the scene's procedural materials give the albedo,
-// the sun (with shadows) and the sky light it outdoors, a dim ambient level indoors; the photographer's
-// exposure and the sensor's noise make the image. Deterministic for a seed at any thread count: noise is
-// a hash of (seed, view, pixel), not a stream.
+// The synthetic world's camera: Embree casts the rays, the scene's procedural materials give the
+// albedo, the sun (with shadows) and the sky light it outdoors, a dim ambient level indoors; the
+// photographer's exposure and the sensor's noise make the image. Deterministic for a seed at any
+// thread count: noise is a hash of (seed, view, pixel), not a stream.
 #pragma once
 
 #include <cstdint>
@@ -14,13 +14,14 @@
 namespace scanmerge::sim {
 
 struct ViewRenderOptions {
-  // Exposure: scene radiance times this is the pixel value before tone mapping (1 = the sun on white).
+  // Exposure: scene radiance times this is the pixel value before tone mapping (1 = the sun on
+  // white).
   float outdoor_exposure = 1.6f;
-  // Indoors the photographer exposes longer, but not fully: interiors stay darker than the courtyard.
-  // The gain over the outdoor exposure is indoor_brightness / interior_level.
+  // Indoors the photographer exposes longer, but not fully: interiors stay darker than the
+  // courtyard. The gain over the outdoor exposure is indoor_brightness / interior_level.
   float indoor_brightness = 0.45f;
-  // Sensor noise in linear units at outdoor exposure: shot noise scales with sqrt(signal), read noise
-  // is constant; both grow with the exposure gain (higher ISO indoors).
+  // Sensor noise in linear units at outdoor exposure: shot noise scales with sqrt(signal), read
+  // noise is constant; both grow with the exposure gain (higher ISO indoors).
   float shot_noise = 0.012f;
   float read_noise = 0.003f;
   bool shadows = true;
@@ -36,14 +37,16 @@ struct RenderedView {
 class ViewRenderer {
  public:
   // The caster must hold the scene's mesh as its geometry 0.
-  ViewRenderer(const Scene& scene, const render::RayCaster& caster, const ViewRenderOptions& options = {});
+  ViewRenderer(const Scene& scene, const render::RayCaster& caster,
+               const ViewRenderOptions& options = {});
 
   RenderedView Render(const CapturedView& view, uint64_t seed) const;
 
-  // Linear radiance leaving face `face` at barycentrics (u, v) towards a viewer along `ray_direction`
-  // (world frame); `shadowed` says whether the sun is hidden there. Exposed for the laser scanner's
-  // colour camera, which sees the same surfaces.
-  Rgb Radiance(int face, float u, float v, const Eigen::Vector3f& ray_direction, bool shadowed) const;
+  // Linear radiance leaving face `face` at barycentrics (u, v) towards a viewer along
+  // `ray_direction` (world frame); `shadowed` says whether the sun is hidden there. Exposed for the
+  // laser scanner's colour camera, which sees the same surfaces.
+  Rgb Radiance(int face, float u, float v, const Eigen::Vector3f& ray_direction,
+               bool shadowed) const;
   // The albedo at a hit (for the scanner's intensity channel).
   Rgb Albedo(int face, float u, float v) const;
   // Exposure gain for a camera indoors or outdoors.
@@ -51,7 +54,8 @@ class ViewRenderer {
   // Sky radiance along a world direction.
   Rgb Sky(const Eigen::Vector3f& direction) const;
   // Rays from hit points towards the sun: 1 where the sun is hidden. Points with no hit get 0.
-  std::vector<uint8_t> SunShadows(std::span<const Eigen::Vector3f> points, std::span<const uint8_t> needed) const;
+  std::vector<uint8_t> SunShadows(std::span<const Eigen::Vector3f> points,
+                                  std::span<const uint8_t> needed) const;
 
   // Tone maps exposed linear radiance to 8-bit sRGB.
   static geom::Rgb8 ToSrgb8(const Rgb& exposed);

@@ -9,8 +9,8 @@
 #include <set>
 
 #include <fmt/format.h>
-#include <nlohmann/json.hpp>
 #include <spdlog/spdlog.h>
+#include <nlohmann/json.hpp>
 
 #include "geom/atomic_file.h"
 #include "geom/colmap_io.h"
@@ -98,7 +98,8 @@ std::vector<GroundStation> GridStations(const Scene& scene, double spacing) {
   return stations;
 }
 
-// Keeps n stations for small test worlds: a third indoor (at least one), the rest outdoor, the first of each.
+// Keeps n stations for small test worlds: a third indoor (at least one), the rest outdoor, the
+// first of each.
 std::vector<GroundStation> KeepStations(const std::vector<GroundStation>& all, int n) {
   if (n <= 0 || n >= static_cast<int>(all.size())) return all;
   std::vector<GroundStation> indoor, outdoor;
@@ -125,7 +126,8 @@ std::vector<size_t> FarthestPoints(const std::vector<Eigen::Vector3d>& points, i
   }
   while (static_cast<int>(chosen.size()) < std::min<int>(n, points.size())) {
     chosen.push_back(next);
-    for (size_t i = 0; i < points.size(); ++i) dist[i] = std::min(dist[i], (points[i] - points[next]).squaredNorm());
+    for (size_t i = 0; i < points.size(); ++i)
+      dist[i] = std::min(dist[i], (points[i] - points[next]).squaredNorm());
     next = static_cast<size_t>(std::max_element(dist.begin(), dist.end()) - dist.begin());
   }
   return chosen;
@@ -149,10 +151,12 @@ geom::PointCloud SampleSurface(const Scene& scene, double spacing, uint64_t seed
         a = 1 - a;
         b = 1 - b;
       }
-      const Eigen::Vector3f p = ((1 - a - b) * mesh.vertices[t[0]].cast<double>() + a * mesh.vertices[t[1]].cast<double>() +
-                                 b * mesh.vertices[t[2]].cast<double>())
-                                    .cast<float>();
-      const Eigen::Vector2f uv = static_cast<float>(1 - a - b) * mesh.uvs[t[0]] + static_cast<float>(a) * mesh.uvs[t[1]] +
+      const Eigen::Vector3f p =
+          ((1 - a - b) * mesh.vertices[t[0]].cast<double>() +
+           a * mesh.vertices[t[1]].cast<double>() + b * mesh.vertices[t[2]].cast<double>())
+              .cast<float>();
+      const Eigen::Vector2f uv = static_cast<float>(1 - a - b) * mesh.uvs[t[0]] +
+                                 static_cast<float>(a) * mesh.uvs[t[1]] +
                                  static_cast<float>(b) * mesh.uvs[t[2]];
       cloud.xyz.push_back(p);
       cloud.rgb.push_back(ViewRenderer::ToSrgb8(Evaluate(material, uv)));
@@ -161,12 +165,15 @@ geom::PointCloud SampleSurface(const Scene& scene, double spacing, uint64_t seed
   return cloud;
 }
 
-void WriteText(const fs::path& path, const std::string& text) { geom::WriteFileAtomic(path.string(), text); }
+void WriteText(const fs::path& path, const std::string& text) {
+  geom::WriteFileAtomic(path.string(), text);
+}
 
 }  // namespace
 
 void WorldOptions::Check() const {
-  if (scene != "temple") throw Error("", "--scene", "unknown scene \"" + scene + "\" (only \"temple\")");
+  if (scene != "temple")
+    throw Error("", "--scene", "unknown scene \"" + scene + "\" (only \"temple\")");
   if (scale != "tiny" && scale != "small" && scale != "paper") {
     throw Error("", "--scale", "expected tiny, small or paper, got \"" + scale + "\"");
   }
@@ -189,7 +196,8 @@ World BuildWorld(const WorldOptions& options) {
   GroundRigOptions ground;
   ground.width = capture.ground_width;
   ground.height = capture.ground_height;
-  world.stations = KeepStations(GridStations(world.scene, ground.grid_spacing), options.max_stations);
+  world.stations =
+      KeepStations(GridStations(world.scene, ground.grid_spacing), options.max_stations);
   const geom::Camera ground_camera =
       CameraFromLens(1, ground.width, ground.height, ground.focal_mm, ground.sensor_width_mm);
   for (const GroundStation& station : world.stations) {
@@ -228,9 +236,9 @@ WorldSummary SimulateWorkspace(const WorldOptions& options, const fs::path& work
   summary.num_ground_stations = static_cast<int>(world.stations.size());
   for (const GroundStation& s : world.stations) summary.num_indoor_stations += s.indoor;
   summary.num_images = static_cast<int>(world.views.size());
-  spdlog::info("sim: {} {} (seed {}): {} triangles, {} ground stations ({} indoor), {} images", options.scene,
-               options.scale, options.seed, summary.num_triangles, summary.num_ground_stations,
-               summary.num_indoor_stations, summary.num_images);
+  spdlog::info("sim: {} {} (seed {}): {} triangles, {} ground stations ({} indoor), {} images",
+               options.scene, options.scale, options.seed, summary.num_triangles,
+               summary.num_ground_stations, summary.num_indoor_stations, summary.num_images);
 
   // Everything is written under a hidden folder first and moved into place at the end, so an
   // interrupted run leaves no half workspace that later stages would take for a finished one.
@@ -271,9 +279,10 @@ WorldSummary SimulateWorkspace(const WorldOptions& options, const fs::path& work
     std::string csv = "face,material,low_texture,complex,indoor,area\n";
     for (size_t f = 0; f < scene.mesh.NumFaces(); ++f) {
       const uint8_t l = scene.face_labels[f];
-      csv += fmt::format("{},{},{},{},{},{:.6g}\n", f, scene.materials[scene.mesh.material_ids[f]].name,
-                         (l & kLowTexture) ? 1 : 0, (l & kComplex) ? 1 : 0, (l & kIndoor) ? 1 : 0,
-                         scene.mesh.FaceArea(f));
+      csv +=
+          fmt::format("{},{},{},{},{},{:.6g}\n", f,
+                      scene.materials[scene.mesh.material_ids[f]].name, (l & kLowTexture) ? 1 : 0,
+                      (l & kComplex) ? 1 : 0, (l & kIndoor) ? 1 : 0, scene.mesh.FaceArea(f));
     }
     WriteText(truth / "faces.csv", csv);
   }
@@ -290,7 +299,9 @@ WorldSummary SimulateWorkspace(const WorldOptions& options, const fs::path& work
     WriteText(truth / "cameras.json", cameras.dump(1) + "\n");
     json stations = json::array();
     for (const GroundStation& s : world.stations) {
-      stations.push_back({{"id", s.id}, {"floor_point", ToJson(s.floor_point)}, {"indoor", s.indoor},
+      stations.push_back({{"id", s.id},
+                          {"floor_point", ToJson(s.floor_point)},
+                          {"indoor", s.indoor},
                           {"region", scene.ground[s.region].name}});
     }
     WriteText(truth / "stations.json", stations.dump(1) + "\n");
@@ -303,8 +314,8 @@ WorldSummary SimulateWorkspace(const WorldOptions& options, const fs::path& work
     size_t k = 0;
     for (const geom::Point3D& point : sfm_result.model.points3D) {
       const SfmPointTruth& t = sfm_result.truth[k++];
-      csv += fmt::format("{},{:.9g},{:.9g},{:.9g},{},{}\n", t.point3D_id, t.world.x(), t.world.y(), t.world.z(), t.face,
-                         t.consistent ? 1 : 0);
+      csv += fmt::format("{},{:.9g},{:.9g},{:.9g},{},{}\n", t.point3D_id, t.world.x(), t.world.y(),
+                         t.world.z(), t.face, t.consistent ? 1 : 0);
       if (!t.consistent || point.track.size() < 3 || t.face < 0) continue;
       const bool in = (scene.face_labels[t.face] & kIndoor) != 0;
       (in ? indoor : outdoor).push_back(t.world);
@@ -312,10 +323,11 @@ WorldSummary SimulateWorkspace(const WorldOptions& options, const fs::path& work
     }
     WriteText(truth / "points.csv", csv);
     json pairs = json::array();
-    auto add = [&](const std::vector<Eigen::Vector3d>& pts, const std::vector<const SfmPointTruth*>& ids, bool in,
-                   int n) {
+    auto add = [&](const std::vector<Eigen::Vector3d>& pts,
+                   const std::vector<const SfmPointTruth*>& ids, bool in, int n) {
       for (size_t i : FarthestPoints(pts, n)) {
-        pairs.push_back({{"point3D_id", ids[i]->point3D_id}, {"world", ToJson(ids[i]->world)}, {"indoor", in}});
+        pairs.push_back(
+            {{"point3D_id", ids[i]->point3D_id}, {"world", ToJson(ids[i]->world)}, {"indoor", in}});
       }
     };
     add(outdoor, outdoor_ids, false, options.reference_pairs - options.reference_pairs / 2);
@@ -326,41 +338,43 @@ WorldSummary SimulateWorkspace(const WorldOptions& options, const fs::path& work
     const geom::PointCloud gt = SampleSurface(scene, world.gt_spacing, options.seed + 29);
     summary.num_gt_points = gt.size();
     geom::PlyWriteOptions ply;
-    ply.comments.push_back(fmt::format("scanmerge ground truth: true surface sampled at {} m", world.gt_spacing));
+    ply.comments.push_back(
+        fmt::format("scanmerge ground truth: true surface sampled at {} m", world.gt_spacing));
     geom::WritePly((truth / "gt_dense.ply").string(), gt, {}, ply);
   }
   const SfmSummary& s = summary.sfm;
-  const json world_json = {
-      {"format", "scanmerge-world-1"},
-      {"scene", options.scene},
-      {"scale", options.scale},
-      {"seed", options.seed},
-      {"max_stations", options.max_stations},
-      {"aerial", options.aerial},
-      {"triangles", summary.num_triangles},
-      {"ground_stations", summary.num_ground_stations},
-      {"indoor_stations", summary.num_indoor_stations},
-      {"images", summary.num_images},
-      {"gt_spacing", world.gt_spacing},
-      {"gt_points", summary.num_gt_points},
-      {"sfm",
-       {{"features", s.num_features},
-        {"pairs", s.num_pairs},
-        {"matches", s.num_matches},
-        {"verified", s.num_verified},
-        {"wrong_verified", s.num_wrong_verified},
-        {"points", s.num_points},
-        {"observations", s.num_observations},
-        {"mean_track_length", s.mean_track_length},
-        {"noise_estimate_px", s.noise_estimate}}}};
+  const json world_json = {{"format", "scanmerge-world-1"},
+                           {"scene", options.scene},
+                           {"scale", options.scale},
+                           {"seed", options.seed},
+                           {"max_stations", options.max_stations},
+                           {"aerial", options.aerial},
+                           {"triangles", summary.num_triangles},
+                           {"ground_stations", summary.num_ground_stations},
+                           {"indoor_stations", summary.num_indoor_stations},
+                           {"images", summary.num_images},
+                           {"gt_spacing", world.gt_spacing},
+                           {"gt_points", summary.num_gt_points},
+                           {"sfm",
+                            {{"features", s.num_features},
+                             {"pairs", s.num_pairs},
+                             {"matches", s.num_matches},
+                             {"verified", s.num_verified},
+                             {"wrong_verified", s.num_wrong_verified},
+                             {"points", s.num_points},
+                             {"observations", s.num_observations},
+                             {"mean_track_length", s.mean_track_length},
+                             {"noise_estimate_px", s.noise_estimate}}}};
   WriteText(truth / "world.json", world_json.dump(2) + "\n");
 
-  for (const char* folder : {"images", "sparse", "truth"}) fs::rename(partial / folder, workspace / folder);
+  for (const char* folder : {"images", "sparse", "truth"})
+    fs::rename(partial / folder, workspace / folder);
   fs::remove_all(partial, ec);
   return summary;
 }
 
-void SimulateScans(const fs::path& workspace, const fs::path& assets_dir, const ScanSimulationOptions& options) {
+void SimulateScans(const fs::path& workspace, const fs::path& assets_dir,
+                   const ScanSimulationOptions& options) {
   const json world_json = ReadJson(workspace / "truth" / "world.json");
   WorldOptions world_options;
   world_options.assets_dir = assets_dir;
@@ -377,7 +391,8 @@ void SimulateScans(const fs::path& workspace, const fs::path& assets_dir, const 
   std::map<int, const GroundStation*> by_id;
   for (const GroundStation& s : world.stations) by_id[s.id] = &s;
 
-  // The planned station's position in the SfM frame: the mean centre of its images in the SfM model.
+  // The planned station's position in the SfM frame: the mean centre of its images in the SfM
+  // model.
   const geom::Reconstruction model = geom::ReadColmapModel((workspace / "sparse").string());
   std::map<int, std::pair<Eigen::Vector3d, int>> sfm_centres;
   std::map<std::string, int> station_of;
@@ -392,7 +407,8 @@ void SimulateScans(const fs::path& workspace, const fs::path& assets_dir, const 
   }
 
   LaserScannerOptions scanner;
-  scanner.angular_step_deg = options.angular_step_deg > 0 ? options.angular_step_deg : world.scanner_step_deg;
+  scanner.angular_step_deg =
+      options.angular_step_deg > 0 ? options.angular_step_deg : world.scanner_step_deg;
   render::RayCaster caster(std::span<const geom::Mesh>(&world.scene.mesh, 1));
   const ViewRenderer renderer(world.scene, caster);
   const fs::path truth_path = workspace / "truth" / "scans.json";
@@ -400,23 +416,27 @@ void SimulateScans(const fs::path& workspace, const fs::path& assets_dir, const 
   geom::Progress progress("laser scans", options.stations.size());
   for (int id : options.stations) {
     auto it = by_id.find(id);
-    if (it == by_id.end()) throw Error(workspace.string(), "station " + std::to_string(id), "no such ground station");
+    if (it == by_id.end())
+      throw Error(workspace.string(), "station " + std::to_string(id), "no such ground station");
     const GroundStation& station = *it->second;
     const uint64_t seed = world_options.seed * 7919 + static_cast<uint64_t>(id);
     std::mt19937_64 rng(seed);
     // The instrument's zero azimuth points wherever it was set up.
     const double heading = std::uniform_real_distribution<double>(-M_PI, M_PI)(rng);
-    const geom::Rigid3 world_from_scan(Eigen::Quaterniond(Eigen::AngleAxisd(heading, Eigen::Vector3d::UnitZ())),
-                                       station.floor_point + Eigen::Vector3d(0, 0, scanner.instrument_height));
+    const geom::Rigid3 world_from_scan(
+        Eigen::Quaterniond(Eigen::AngleAxisd(heading, Eigen::Vector3d::UnitZ())),
+        station.floor_point + Eigen::Vector3d(0, 0, scanner.instrument_height));
     geom::Scan scan = SimulateScan(renderer, world_from_scan, station.indoor, scanner, seed);
     scan.name = fmt::format("scan_{:04d}", id);
     geom::WritePtx((workspace / "scans" / (scan.name + ".ptx")).string(), {scan});
     geom::WritePly((workspace / "scans" / (scan.name + ".ply")).string(), scan.points);
 
-    // The prior in the SfM frame: the station as the SfM placed it, a level instrument, the compass heading.
+    // The prior in the SfM frame: the station as the SfM placed it, a level instrument, the compass
+    // heading.
     auto centre = sfm_centres.find(id);
     if (centre == sfm_centres.end()) {
-      throw Error((workspace / "sparse").string(), "station " + std::to_string(id), "has no images in the model");
+      throw Error((workspace / "sparse").string(), "station " + std::to_string(id),
+                  "has no images in the model");
     }
     geom::Rigid3 planned;
     planned.rotation = world_from_scan.rotation;
@@ -432,8 +452,8 @@ void SimulateScans(const fs::path& workspace, const fs::path& assets_dir, const 
     WriteText(workspace / "scans" / (scan.name + ".json"), sidecar.dump(2) + "\n");
     truth[scan.name] = {{"station", id}, {"world_from_scan", ToJson(world_from_scan)}};
     WriteText(truth_path, truth.dump(2) + "\n");
-    spdlog::info("scan: {} at station {} ({}): {} points", scan.name, id, station.indoor ? "indoor" : "outdoor",
-                 scan.size());
+    spdlog::info("scan: {} at station {} ({}): {} points", scan.name, id,
+                 station.indoor ? "indoor" : "outdoor", scan.size());
     progress.Add();
   }
 }

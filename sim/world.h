@@ -1,7 +1,8 @@
-// `scanmerge sim`: a whole synthetic workspace from the procedural temple. It writes what the field would
-// give (images/, sparse/ as a COLMAP model) and, beside it, truth/: the true mesh and labels, true camera
-// poses, ground stations, the SfM error model, the true surface point of every SfM point, 40 reference
-// pairs, and a dense ground-truth cloud. `scanmerge scan` then simulates laser scans at chosen stations.
+// `scanmerge sim`: a whole synthetic workspace from the procedural temple. It writes what the field
+// would give (images/, sparse/ as a COLMAP model) and, beside it, truth/: the true mesh and labels,
+// true camera poses, ground stations, the SfM error model, the true surface point of every SfM
+// point, 40 reference pairs, and a dense ground-truth cloud. `scanmerge scan` then simulates laser
+// scans at chosen stations.
 #pragma once
 
 #include <cstdint>
@@ -55,14 +56,15 @@ World BuildWorld(const WorldOptions& options);
 WorldSummary SimulateWorkspace(const WorldOptions& options, const std::filesystem::path& workspace);
 
 struct ScanSimulationOptions {
-  std::vector<int> stations;     // ground station ids to scan
+  std::vector<int> stations;      // ground station ids to scan
   double angular_step_deg = 0.0;  // 0: the scale's default (assets/scenes/capture.json)
   PriorPoseOptions prior;
 };
 
-// Simulates laser scans at the stations of a workspace written by SimulateWorkspace (reads truth/world.json
-// for scale and seed): scans/<name>.ptx (full grid) and .ply, scans/<name>.json with the prior pose in the
-// SfM frame, and truth/scans.json with the true world_from_scan of every scan.
+// Simulates laser scans at the stations of a workspace written by SimulateWorkspace (reads
+// truth/world.json for scale and seed): scans/<name>.ptx (full grid) and .ply, scans/<name>.json
+// with the prior pose in the SfM frame, and truth/scans.json with the true world_from_scan of every
+// scan.
 void SimulateScans(const std::filesystem::path& workspace, const std::filesystem::path& assets_dir,
                    const ScanSimulationOptions& options);
 

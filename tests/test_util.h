@@ -1,4 +1,5 @@
-// Helpers shared by the tests: a fresh temporary folder per test, the assets folder, small file writers.
+// Helpers shared by the tests: a fresh temporary folder per test, the assets folder, small file
+// writers.
 #pragma once
 
 #include <sys/wait.h>
@@ -50,7 +51,8 @@ inline std::string ReadBytes(const std::string& path) {
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
 
-// Runs a shell command; returns its stdout and stderr together and sets its exit code (-1 if killed).
+// Runs a shell command; returns its stdout and stderr together and sets its exit code (-1 if
+// killed).
 inline std::string RunCommand(const std::string& command, int* exit_code) {
   FILE* pipe = popen((command + " 2>&1").c_str(), "r");
   std::string output;

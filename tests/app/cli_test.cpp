@@ -23,8 +23,8 @@ TEST(Cli, VersionAndHelp) {
   EXPECT_EQ(RunCli("--version").exit_code, 0);
   const Result help = RunCli("--help");
   EXPECT_EQ(help.exit_code, 0);
-  for (const char* stage : {"sim", "mesh", "plan", "synth", "match", "register", "merge", "eval", "export", "run",
-                            "demo", "info"}) {
+  for (const char* stage : {"sim", "mesh", "plan", "synth", "match", "register", "merge", "eval",
+                            "export", "run", "demo", "info"}) {
     EXPECT_NE(help.output.find(stage), std::string::npos) << stage;
   }
 }
@@ -55,7 +55,8 @@ TEST(Cli, InfoOnEachFormat) {
                      "1 2 3 0.5\n0 0 0 0.5\n");
   const Result scan = RunCli("info " + ptx);
   EXPECT_EQ(scan.exit_code, 0) << scan.output;
-  EXPECT_NE(scan.output.find("1 columns x 2 rows, 1 points kept"), std::string::npos) << scan.output;
+  EXPECT_NE(scan.output.find("1 columns x 2 rows, 1 points kept"), std::string::npos)
+      << scan.output;
 
   const std::string obj = dir.File("tri.obj");
   testing::WriteText(obj, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n");
@@ -73,7 +74,8 @@ TEST(Cli, BadInputIsOneLineAndExitTwo) {
   EXPECT_EQ(r.output.find('\n', error), r.output.size() - 1) << "the error is one line at the end";
 
   EXPECT_EQ(RunCli("info /no/such/file.ply").exit_code, 2);
-  EXPECT_EQ(RunCli("info " + (testing::AssetsDir() / "scenes").string() + "/nothing.xyz").exit_code, 2);
+  EXPECT_EQ(RunCli("info " + (testing::AssetsDir() / "scenes").string() + "/nothing.xyz").exit_code,
+            2);
 }
 
 TEST(Cli, StagesNotBuiltSayItAndExitTwo) {

@@ -11,11 +11,21 @@ Camera MakeCamera(CameraModel model) {
   camera.width = 640;
   camera.height = 480;
   switch (model) {
-    case CameraModel::kSimplePinhole: camera.params = {500, 320, 240}; break;
-    case CameraModel::kPinhole: camera.params = {500, 510, 320, 240}; break;
-    case CameraModel::kSimpleRadial: camera.params = {500, 320, 240, -0.1}; break;
-    case CameraModel::kRadial: camera.params = {500, 320, 240, -0.1, 0.02}; break;
-    case CameraModel::kOpenCV: camera.params = {500, 510, 320, 240, -0.1, 0.02, 0.001, -0.002}; break;
+    case CameraModel::kSimplePinhole:
+      camera.params = {500, 320, 240};
+      break;
+    case CameraModel::kPinhole:
+      camera.params = {500, 510, 320, 240};
+      break;
+    case CameraModel::kSimpleRadial:
+      camera.params = {500, 320, 240, -0.1};
+      break;
+    case CameraModel::kRadial:
+      camera.params = {500, 320, 240, -0.1, 0.02};
+      break;
+    case CameraModel::kOpenCV:
+      camera.params = {500, 510, 320, 240, -0.1, 0.02, 0.001, -0.002};
+      break;
   }
   return camera;
 }

@@ -22,7 +22,8 @@ TEST(KdTree, MatchesBruteForce) {
   const auto queries = RandomPoints(50, 2);
   for (const Eigen::Vector3f& q : queries) {
     std::vector<std::pair<float, uint32_t>> brute;
-    for (uint32_t i = 0; i < points.size(); ++i) brute.push_back({(points[i] - q).squaredNorm(), i});
+    for (uint32_t i = 0; i < points.size(); ++i)
+      brute.push_back({(points[i] - q).squaredNorm(), i});
     std::sort(brute.begin(), brute.end());
 
     Neighbor nearest;
@@ -35,10 +36,11 @@ TEST(KdTree, MatchesBruteForce) {
 
     const float radius = 0.2f;
     const auto within = tree.Radius(q, radius);
-    const size_t expected =
-        std::count_if(brute.begin(), brute.end(), [&](auto& b) { return b.first <= radius * radius; });
+    const size_t expected = std::count_if(brute.begin(), brute.end(),
+                                          [&](auto& b) { return b.first <= radius * radius; });
     EXPECT_EQ(within.size(), expected);
-    for (size_t k = 0; k < within.size(); ++k) EXPECT_NEAR(within[k].distance_squared, brute[k].first, 1e-6);
+    for (size_t k = 0; k < within.size(); ++k)
+      EXPECT_NEAR(within[k].distance_squared, brute[k].first, 1e-6);
   }
 }
 

@@ -17,8 +17,8 @@ TEST(Progress, FormatSeconds) {
 }
 
 TEST(Progress, LogLinesCountEveryItemFromManyThreads) {
-  // Not a terminal under CTest: plain log lines. The reporter must survive concurrent Add() calls and
-  // print the final count exactly once.
+  // Not a terminal under CTest: plain log lines. The reporter must survive concurrent Add() calls
+  // and print the final count exactly once.
   ::testing::internal::CaptureStdout();
   ::testing::internal::CaptureStderr();
   {
@@ -33,7 +33,8 @@ TEST(Progress, LogLinesCountEveryItemFromManyThreads) {
     progress.Finish();
     progress.Finish();
   }
-  const std::string out = ::testing::internal::GetCapturedStdout() + ::testing::internal::GetCapturedStderr();
+  const std::string out =
+      ::testing::internal::GetCapturedStdout() + ::testing::internal::GetCapturedStderr();
   size_t finals = 0;
   for (size_t pos = out.find("4000/4000 done"); pos != std::string::npos;
        pos = out.find("4000/4000 done", pos + 1)) {

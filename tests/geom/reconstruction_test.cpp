@@ -14,7 +14,8 @@ Reconstruction TwoViews() {
     image.image_id = id;
     image.camera_id = 1;
     image.name = "im" + std::to_string(id);
-    image.cam_from_world = Rigid3(Eigen::Quaterniond::Identity(), Eigen::Vector3d(id == 1 ? 0.0 : -1.0, 0, 0));
+    image.cam_from_world =
+        Rigid3(Eigen::Quaterniond::Identity(), Eigen::Vector3d(id == 1 ? 0.0 : -1.0, 0, 0));
     image.points2D.push_back({Eigen::Vector2d(50, 50), 7});
     image.points2D.push_back({Eigen::Vector2d(10, 10), kInvalidPoint3DId});
     model.images.Add(id, image);

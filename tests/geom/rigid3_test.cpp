@@ -61,7 +61,8 @@ TEST(Sim3, FromMatrixRejectsReflection) {
 }
 
 TEST(Sim3, TransformPoseKeepsProjections) {
-  // Moving the world and the camera by the same similarity leaves every normalized projection unchanged.
+  // Moving the world and the camera by the same similarity leaves every normalized projection
+  // unchanged.
   std::mt19937 rng(3);
   const Rigid3 cam_from_old(RandomRotation(rng), Eigen::Vector3d(0.1, -0.2, 4.0));
   const Sim3 new_from_old(1.7, RandomRotation(rng), Eigen::Vector3d(3, -1, 2));
@@ -75,7 +76,8 @@ TEST(Sim3, TransformPoseKeepsProjections) {
 }
 
 TEST(Rotation, NearestRotationIsOrthonormal) {
-  Eigen::Matrix3d m = Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  Eigen::Matrix3d m =
+      Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
   m += 1e-3 * Eigen::Matrix3d::Random();
   const Eigen::Matrix3d r = NearestRotation(m);
   EXPECT_NEAR((r * r.transpose() - Eigen::Matrix3d::Identity()).norm(), 0.0, 1e-12);

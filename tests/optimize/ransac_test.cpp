@@ -125,8 +125,8 @@ TEST(Sim3Ransac, MoreSamplesRecoverEverySeed) {
 TEST(Sim3Ransac, SuccessRateMatchesSampleCount) {
   // 100 points with 30 inliers: a sample is all inliers with probability 30*29*28 / (100*99*98) =
   // 0.0251, so 100 samples succeed with probability 1 - (1 - 0.0251)^100 = 0.921. Over 300 seeds
-  // that is 276 +- 4.7; a sampler that repeats its samples or a scoring that loses good models would
-  // leave this band.
+  // that is 276 +- 4.7; a sampler that repeats its samples or a scoring that loses good models
+  // would leave this band.
   int successes = 0;
   const int runs = 300;
   for (int run = 0; run < runs; ++run) {

@@ -16,7 +16,8 @@ TEST(ImageIo, PngRoundTripIsExactAndLeavesNoTempFile) {
   testing::ScopedTempDir dir;
   Image<geom::Rgb8> image(5, 3, geom::Rgb8{0, 0, 0});
   for (size_t i = 0; i < image.size(); ++i) {
-    image.pixels[i] = {static_cast<uint8_t>(i * 17), static_cast<uint8_t>(255 - i), static_cast<uint8_t>(i)};
+    image.pixels[i] = {static_cast<uint8_t>(i * 17), static_cast<uint8_t>(255 - i),
+                       static_cast<uint8_t>(i)};
   }
   const std::string path = dir.File("sub/colour.png");
   WriteImage(path, image);
@@ -29,7 +30,8 @@ TEST(ImageIo, PngRoundTripIsExactAndLeavesNoTempFile) {
   EXPECT_EQ(w, 5);
   EXPECT_EQ(h, 3);
   size_t files = 0;
-  for (const auto& entry : std::filesystem::directory_iterator(dir.path() / "sub")) files += entry.is_regular_file();
+  for (const auto& entry : std::filesystem::directory_iterator(dir.path() / "sub"))
+    files += entry.is_regular_file();
   EXPECT_EQ(files, 1u);
 }
 

@@ -22,7 +22,8 @@ TEST(Rigs, LookFromYawPitchAxes) {
   const geom::Rigid3 cam_from_world = LookFromYawPitch(centre, M_PI / 2, 0.0);
   const Eigen::Vector3d ahead = cam_from_world * (centre + Eigen::Vector3d(0, 5, 0));
   EXPECT_NEAR((ahead - Eigen::Vector3d(0, 0, 5)).norm(), 0, 1e-12);
-  // Image y points down: a point below the camera has positive y; x right: +X is to the right of +Y.
+  // Image y points down: a point below the camera has positive y; x right: +X is to the right of
+  // +Y.
   EXPECT_GT((cam_from_world * (centre + Eigen::Vector3d(0, 5, -1))).y(), 0);
   EXPECT_GT((cam_from_world * (centre + Eigen::Vector3d(1, 5, 0))).x(), 0);
   EXPECT_NEAR((cam_from_world.Origin() - centre).norm(), 0, 1e-12);
@@ -51,7 +52,8 @@ TEST(Rigs, GroundStationHasFortyFiveDistinctViews) {
   // Pitches span -40..40: the optical axis's elevation.
   double min_elev = 1e9, max_elev = -1e9;
   for (const CapturedView& view : views) {
-    const Eigen::Vector3d axis = view.cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ();
+    const Eigen::Vector3d axis =
+        view.cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ();
     const double elev = std::asin(axis.z()) * 180 / M_PI;
     min_elev = std::min(min_elev, elev);
     max_elev = std::max(max_elev, elev);
@@ -69,7 +71,8 @@ TEST(Rigs, AerialPathsCoverTheSite) {
   for (const CapturedView& view : views) {
     ASSERT_GE(view.flight_path, 0);
     ++per_path[view.flight_path];
-    const Eigen::Vector3d axis = view.cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ();
+    const Eigen::Vector3d axis =
+        view.cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ();
     const double tilt = std::acos(-axis.z()) * 180 / M_PI;
     EXPECT_NEAR(tilt, view.flight_path == 0 ? 0.0 : 45.0, 1e-9);
     EXPECT_NEAR(view.cam_from_world.Origin().z(), options.altitude, 1e-9);
@@ -83,7 +86,8 @@ TEST(Rigs, AerialPathsCoverTheSite) {
         if (view.flight_path != 0) continue;
         const Eigen::Vector3d in_cam = view.cam_from_world * Eigen::Vector3d(x, y, 0);
         const Eigen::Vector2d px = camera.ImgFromCam(in_cam);
-        seen |= in_cam.z() > 0 && px.x() >= 0 && px.x() <= camera.width && px.y() >= 0 && px.y() <= camera.height;
+        seen |= in_cam.z() > 0 && px.x() >= 0 && px.x() <= camera.width && px.y() >= 0 &&
+                px.y() <= camera.height;
       }
       EXPECT_TRUE(seen) << x << " " << y;
     }

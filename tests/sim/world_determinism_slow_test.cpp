@@ -24,15 +24,17 @@ TEST(WorldDeterminism, SameSeedSameBytes) {
     if (!entry.is_regular_file()) continue;
     const fs::path rel = fs::relative(entry.path(), dir.path() / "a");
     ASSERT_TRUE(fs::exists(dir.path() / "b" / rel)) << rel;
-    EXPECT_EQ(testing::ReadBytes(entry.path().string()), testing::ReadBytes((dir.path() / "b" / rel).string())) << rel;
+    EXPECT_EQ(testing::ReadBytes(entry.path().string()),
+              testing::ReadBytes((dir.path() / "b" / rel).string()))
+        << rel;
     ++compared;
   }
   EXPECT_GT(compared, 90u);
 
   // COLMAP itself reads the simulated model (Debian's colmap, installed for the slower set).
   int code = 0;
-  const std::string output =
-      testing::RunCommand("colmap model_analyzer --path " + (dir.path() / "a" / "sparse").string(), &code);
+  const std::string output = testing::RunCommand(
+      "colmap model_analyzer --path " + (dir.path() / "a" / "sparse").string(), &code);
   ASSERT_EQ(code, 0) << output;
   EXPECT_NE(output.find("Registered images: 90"), std::string::npos) << output;
 }

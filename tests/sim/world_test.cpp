@@ -60,31 +60,35 @@ TEST(World, WritesAWorkspaceThatLaterStagesCanRead) {
 
   // images/: one PNG per view; sparse/: a consistent COLMAP model naming them.
   size_t pngs = 0;
-  for (const auto& entry : fs::directory_iterator(ws / "images")) pngs += entry.path().extension() == ".png";
+  for (const auto& entry : fs::directory_iterator(ws / "images"))
+    pngs += entry.path().extension() == ".png";
   EXPECT_EQ(pngs, 135u);
   const geom::Reconstruction model = geom::ReadColmapModel((ws / "sparse").string());
   EXPECT_EQ(model.images.size(), 135u);
   std::string why;
   EXPECT_TRUE(model.IsConsistent(&why)) << why;
   EXPECT_GT(model.points3D.size(), 200u);
-  for (const geom::Image& image : model.images) EXPECT_TRUE(fs::exists(ws / "images" / image.name)) << image.name;
+  for (const geom::Image& image : model.images)
+    EXPECT_TRUE(fs::exists(ws / "images" / image.name)) << image.name;
   EXPECT_LT(model.MeanReprojectionError(), 4.0);
 
   // truth/: every file, consistent with the model.
-  for (const char* file : {"mesh.ply", "faces.csv", "cameras.json", "stations.json", "sfm_error.json", "points.csv",
-                           "reference_pairs.json", "gt_dense.ply", "world.json"}) {
+  for (const char* file :
+       {"mesh.ply", "faces.csv", "cameras.json", "stations.json", "sfm_error.json", "points.csv",
+        "reference_pairs.json", "gt_dense.ply", "world.json"}) {
     EXPECT_TRUE(fs::exists(ws / "truth" / file)) << file;
   }
   EXPECT_EQ(ReadJson(ws / "truth" / "cameras.json").size(), 135u);
   const nlohmann::json pairs = ReadJson(ws / "truth" / "reference_pairs.json");
   EXPECT_GT(pairs.size(), 0u);
-  for (const auto& pair : pairs) EXPECT_TRUE(model.points3D.Contains(pair.at("point3D_id").get<uint64_t>()));
+  for (const auto& pair : pairs)
+    EXPECT_TRUE(model.points3D.Contains(pair.at("point3D_id").get<uint64_t>()));
   const geom::PlyHeader gt = geom::ReadPlyHeader((ws / "truth" / "gt_dense.ply").string());
   EXPECT_EQ(gt.Find("vertex")->count, summary.num_gt_points);
   EXPECT_GT(summary.num_gt_points, 100'000u);
 
-  // The SfM frame is the world moved by the recorded similarity: each consistent point sits near its
-  // true surface point mapped into the SfM frame (drift is a few cm here).
+  // The SfM frame is the world moved by the recorded similarity: each consistent point sits near
+  // its true surface point mapped into the SfM frame (drift is a few cm here).
   const nlohmann::json error = ReadJson(ws / "truth" / "sfm_error.json");
   const double scale = error.at("sfm_from_world").at("scale").get<double>();
   EXPECT_NEAR(std::abs(scale - 1.0), SfmErrorOptions().scale_error, 1e-12);
