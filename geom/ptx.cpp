@@ -158,6 +158,12 @@ void PtxReader::ReadHeader(uint32_t* cols, uint32_t* rows, Scan* scan) {
   scan->world_from_scan = Rigid3::FromMatrix(world_from_scan);
   scan->origin_in_scan =
       scan->world_from_scan->Inverse() * Eigen::Vector3d(position[0], position[1], position[2]);
+  // Finite inputs can still overflow here (a position of -1e308 against a translation of 1e308).
+  if (!scan->origin_in_scan.allFinite()) {
+    throw Error::AtLine(reader_.path(), header_line,
+                        "the scanner position and the registration matrix give no finite scanner "
+                        "origin in the scan frame");
+  }
   scan->grid_cols = *cols;
   scan->grid_rows = *rows;
 }
