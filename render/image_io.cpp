@@ -23,9 +23,10 @@ namespace fs = std::filesystem;
 std::string TempPath(const std::string& path) {
   static std::atomic<uint64_t> counter{0};
   const fs::path p(path);
-  return (p.parent_path() / ("." + p.stem().string() + ".tmp." + std::to_string(::getpid()) + "." +
-                             std::to_string(counter++) + p.extension().string()))
-      .string();
+  std::string name = ".";
+  name.append(p.stem().string()).append(".tmp.").append(std::to_string(::getpid()));
+  name.append(".").append(std::to_string(counter++)).append(p.extension().string());
+  return (p.parent_path() / name).string();
 }
 
 void Write(const std::string& path, int width, int height, int channels, OIIO::TypeDesc type,

@@ -3,6 +3,7 @@
 
 #include <gtest/gtest.h>
 
+#include "geom/colmap_io.h"
 #include "sim/world.h"
 #include "test_util.h"
 
@@ -36,7 +37,10 @@ TEST(WorldDeterminism, SameSeedSameBytes) {
   const std::string output = testing::RunCommand(
       "colmap model_analyzer --path " + (dir.path() / "a" / "sparse").string(), &code);
   ASSERT_EQ(code, 0) << output;
-  EXPECT_NE(output.find("Registered images: 90"), std::string::npos) << output;
+  const geom::Reconstruction model = geom::ReadColmapModel((dir.path() / "a" / "sparse").string());
+  EXPECT_NE(output.find("Registered images: " + std::to_string(model.images.size())), std::string::npos)
+      << output;
+  EXPECT_NE(output.find("Points: " + std::to_string(model.points3D.size())), std::string::npos) << output;
 }
 
 }  // namespace

@@ -1,0 +1,667 @@
+#include "render/cpu_splatter.h"
+
+#include <algorithm>
+#include <atomic>
+#include <bit>
+#include <cmath>
+#include <cstring>
+#include <exception>
+#include <limits>
+#include <mutex>
+#include <stdexcept>
+#include <string>
+#include <thread>
+#include <utility>
+
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
+namespace scanmerge::render {
+
+namespace {
+
+// Tiles of 64 x 16 pixels: a tile's depth, index, colour and mask buffers (13 KB) stay in L1 while
+// its entries are applied, and its rows are whole cache lines of the depth, index and mask images.
+constexpr int kTileWidthBits = 6;
+constexpr int kTileHeightBits = 4;
+constexpr int kTileWidth = 1 << kTileWidthBits;
+constexpr int kTileHeight = 1 << kTileHeightBits;
+constexpr int kTilePixels = kTileWidth * kTileHeight;
+constexpr int kPixelBits = kTileWidthBits + kTileHeightBits;
+
+// An entry's low word is (point offset in its sub-chunk << kPixelBits) | pixel in tile, so a
+// sub-chunk has at most 2^22 points.
+constexpr int kOffsetBits = 32 - kPixelBits;
+constexpr int64_t kMaxSubChunk = int64_t{1} << kOffsetBits;
+// At most this many entries per sub-chunk, however many views a point lands in (384 MB); with six
+// faces a sub-chunk is 2^22 points and makes about 50 MB of entries.
+constexpr int64_t kMaxEntriesPerSubChunk = int64_t{1} << 25;
+
+// Points per culling block.
+constexpr int kBlock = 64;
+
+constexpr uint32_t kNoTile = 0xFFFFFFFFu;
+constexpr uint32_t kEmptyDepthBits = 0x7F800000u;  // +inf
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+// Tells the kernel to back [data, data + bytes) with transparent huge pages, where it can: first
+// touching memory page by page is slow, on virtual machines above all.
+void AdviseHugePages([[maybe_unused]] void* data, [[maybe_unused]] size_t bytes) {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  constexpr uintptr_t kPage = 4096;
+  const uintptr_t begin = (reinterpret_cast<uintptr_t>(data) + kPage - 1) & ~(kPage - 1);
+  const uintptr_t end = (reinterpret_cast<uintptr_t>(data) + bytes) & ~(kPage - 1);
+  if (end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+#endif
+}
+
+template <typename T>
+void AllocateImage(Image<T>* image, int width, int height, const T& fill) {
+  const size_t n = static_cast<size_t>(width) * height;
+  if (image->width == width && image->height == height && image->pixels.size() == n) return;
+  *image = Image<T>();
+  image->pixels.reserve(n);
+  AdviseHugePages(image->pixels.data(), n * sizeof(T));
+  image->pixels.assign(n, fill);
+  image->width = width;
+  image->height = height;
+}
+
+// Copies n bytes with streaming stores when both ends are 16-byte aligned and n is a multiple of
+// 16: the images are written once and read again only after the frame, so they need not go through
+// the cache, nor be read before being written. StreamFence makes such stores visible to other
+// threads.
+void StreamCopy(void* dst, const void* src, size_t n) {
+#if defined(__SSE2__)
+  if ((reinterpret_cast<uintptr_t>(dst) | reinterpret_cast<uintptr_t>(src) | n) % 16 == 0) {
+    __m128i* d = static_cast<__m128i*>(dst);
+    const __m128i* s = static_cast<const __m128i*>(src);
+    for (size_t i = 0; i < n / 16; ++i) _mm_stream_si128(d + i, _mm_load_si128(s + i));
+    return;
+  }
+#endif
+  std::memcpy(dst, src, n);
+}
+
+void StreamFence() {
+#if defined(__SSE2__)
+  _mm_sfence();
+#endif
+}
+
+// A growable array of trivially copyable values that leaves new storage uninitialized, so that the
+// binning loop writes each entry once.
+template <typename T>
+class PodBuffer {
+ public:
+  size_t size() const { return size_; }
+  T* data() { return data_.get(); }
+  const T* data() const { return data_.get(); }
+  const T& operator[](size_t i) const { return data_[i]; }
+  void clear() { size_ = 0; }
+  void resize(size_t n) {
+    Reserve(n);
+    size_ = n;
+  }
+  // Growth at least doubles, so that appends are amortized O(1).
+  void Reserve(size_t n) {
+    if (n <= capacity_) return;
+    const size_t capacity = std::max(n, 2 * capacity_);
+    std::unique_ptr<T[]> data(new T[capacity]);
+    AdviseHugePages(data.get(), capacity * sizeof(T));
+    if (size_ > 0) std::memcpy(data.get(), data_.get(), size_ * sizeof(T));
+    data_ = std::move(data);
+    capacity_ = capacity;
+  }
+  void ReserveExtra(size_t extra) { Reserve(size_ + extra); }
+  // The caller has reserved room.
+  void PushBack(const T& value) { data_[size_++] = value; }
+
+ private:
+  std::unique_ptr<T[]> data_;
+  size_t size_ = 0;
+  size_t capacity_ = 0;
+};
+
+// Runs body(t) for t in [0, n): t = 0 on the calling thread. The first exception is rethrown once
+// all have stopped.
+template <typename Body>
+void RunThreads(int n, const Body& body) {
+  if (n <= 1) {
+    body(0);
+    return;
+  }
+  std::exception_ptr error;
+  std::mutex mutex;
+  auto guarded = [&](int t) {
+    try {
+      body(t);
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(mutex);
+      if (!error) error = std::current_exception();
+    }
+  };
+  std::vector<std::thread> workers;
+  workers.reserve(n - 1);
+  for (int t = 1; t < n; ++t) workers.emplace_back(guarded, t);
+  guarded(0);
+  for (std::thread& worker : workers) worker.join();
+  if (error) std::rethrow_exception(error);
+}
+
+// A frustum plane in the scan frame: a point p is inside when dot(normal, p) + offset >= 0, which
+// for the side planes is the rule's 0 <= u <= width, 0 <= v <= height multiplied by z > 0.
+struct CullPlane {
+  std::array<float, 3> normal;
+  std::array<float, 3> abs_normal;
+  float offset;
+  float abs_offset;  // sum of |camera-frame normal| * |t| and |near|: the offset's magnitude
+};
+
+// A box (centre c, half extents h) is culled when even its best corner is outside a plane by more
+// than kCullSlack times the magnitudes involved. Float rounding, in this test and in the rule's
+// own arithmetic, is below 1e-6 of them, so no point that lands is ever culled.
+constexpr float kCullSlack = 1e-4f;
+
+struct ViewState {
+  SplatProjection projection;
+  std::array<CullPlane, 5> planes;
+  int tiles_x = 0;
+  int tiles_y = 0;
+  uint32_t first_tile = 0;
+};
+
+ViewState MakeViewState(const SplatView& view, float near_z) {
+  ViewState state;
+  state.projection = SplatProjection::FromView(view, near_z);
+  const SplatProjection& p = state.projection;
+  const double w = p.width, h = p.height;
+  // Camera-frame planes (normal, constant): z >= near, u >= 0, u <= w, v >= 0, v <= h.
+  const std::array<std::array<double, 4>, 5> camera_planes = {{
+      {0.0, 0.0, 1.0, -static_cast<double>(near_z)},
+      {p.fx, 0.0, p.cx, 0.0},
+      {-static_cast<double>(p.fx), 0.0, w - p.cx, 0.0},
+      {0.0, p.fy, p.cy, 0.0},
+      {0.0, -static_cast<double>(p.fy), h - p.cy, 0.0},
+  }};
+  for (int k = 0; k < 5; ++k) {
+    const std::array<double, 4>& n = camera_planes[k];
+    CullPlane& plane = state.planes[k];
+    double offset = n[3], abs_offset = std::abs(n[3]);
+    for (int j = 0; j < 3; ++j) {
+      offset += n[j] * p.translation[j];
+      abs_offset += std::abs(n[j]) * std::abs(p.translation[j]);
+    }
+    for (int i = 0; i < 3; ++i) {
+      // Scan-frame normal: R^T n.
+      const double value =
+          n[0] * p.rotation[i] + n[1] * p.rotation[3 + i] + n[2] * p.rotation[6 + i];
+      plane.normal[i] = static_cast<float>(value);
+      plane.abs_normal[i] = static_cast<float>(std::abs(value));
+    }
+    plane.offset = static_cast<float>(offset);
+    plane.abs_offset = static_cast<float>(abs_offset);
+  }
+  state.tiles_x = (p.width + kTileWidth - 1) >> kTileWidthBits;
+  state.tiles_y = (p.height + kTileHeight - 1) >> kTileHeightBits;
+  return state;
+}
+
+bool Culled(const ViewState& view, const std::array<float, 3>& centre,
+            const std::array<float, 3>& half, const std::array<float, 3>& reach) {
+  for (const CullPlane& plane : view.planes) {
+    const float best = plane.normal[0] * centre[0] + plane.normal[1] * centre[1] +
+                       plane.normal[2] * centre[2] + plane.offset + plane.abs_normal[0] * half[0] +
+                       plane.abs_normal[1] * half[1] + plane.abs_normal[2] * half[2];
+    const float magnitude = plane.abs_normal[0] * reach[0] + plane.abs_normal[1] * reach[1] +
+                            plane.abs_normal[2] * reach[2] + plane.abs_offset;
+    if (best < -kCullSlack * magnitude) return true;  // false for NaN: never cull on doubt
+  }
+  return false;
+}
+
+// Four floats in a vector register (a GCC and Clang extension; scalar code where no SIMD).
+typedef float Float4 __attribute__((vector_size(16)));
+
+Float4 Load4(const float* p) {
+  Float4 v;
+  std::memcpy(&v, p, sizeof(v));
+  return v;
+}
+float Min4(Float4 v) { return std::min(std::min(v[0], v[1]), std::min(v[2], v[3])); }
+float Max4(Float4 v) { return std::max(std::max(v[0], v[1]), std::max(v[2], v[3])); }
+
+// A block's points as projected into one view, lane by lane.
+struct BlockLanes {
+  alignas(64) uint32_t lands[kBlock];      // 1 when the point lands
+  alignas(64) uint32_t tile_xy[kBlock];    // (tile row << 16) | tile column
+  alignas(64) uint32_t entry_low[kBlock];  // offset and pixel in tile
+  alignas(64) uint32_t z_bits[kBlock];
+};
+
+// The rule's arithmetic for a block, op for op as SplatProjection::Project, in a loop the compiler
+// vectorizes (shifts and masks only after the float part: SSE2 has no 32-bit multiply). Lanes that
+// do not land get pixel (0, 0), so that every conversion is in range. x86-64 builds get an AVX2
+// clone besides the SSE2 one, chosen at load time; neither has FMA, and contraction is off anyway.
+#pragma GCC push_options
+#pragma GCC optimize("fp-contract=off")
+#if defined(__x86_64__) && defined(__linux__)
+__attribute__((target_clones("avx2", "default")))
+#endif
+void ProjectBlock(const SplatProjection& p, const float* xs, const float* ys, const float* zs,
+                  uint32_t first_offset, BlockLanes* lanes) {
+  const float r0 = p.rotation[0], r1 = p.rotation[1], r2 = p.rotation[2];
+  const float r3 = p.rotation[3], r4 = p.rotation[4], r5 = p.rotation[5];
+  const float r6 = p.rotation[6], r7 = p.rotation[7], r8 = p.rotation[8];
+  const float t0 = p.translation[0], t1 = p.translation[1], t2 = p.translation[2];
+  const float fx = p.fx, fy = p.fy, cx = p.cx, cy = p.cy, near_z = p.near_z;
+  const float width = static_cast<float>(p.width), height = static_cast<float>(p.height);
+  const float last_column = static_cast<float>(p.width - 1);
+  const float last_row = static_cast<float>(p.height - 1);
+  for (int i = 0; i < kBlock; ++i) {
+    const float x = ((r0 * xs[i] + r1 * ys[i]) + r2 * zs[i]) + t0;
+    const float y = ((r3 * xs[i] + r4 * ys[i]) + r5 * zs[i]) + t1;
+    const float z = ((r6 * xs[i] + r7 * ys[i]) + r8 * zs[i]) + t2;
+    const float u = fx * (x / z) + cx;
+    const float v = fy * (y / z) + cy;
+    const bool lands =
+        (z > near_z) & (z < kInf) & (u >= 0.0f) & (u <= width) & (v >= 0.0f) & (v <= height);
+    // For u in [0, width], min(floor(u), width - 1) = floor(min(u, width - 1)).
+    const uint32_t px = static_cast<uint32_t>(
+        static_cast<int32_t>(lands ? (u < last_column ? u : last_column) : 0.0f));
+    const uint32_t py =
+        static_cast<uint32_t>(static_cast<int32_t>(lands ? (v < last_row ? v : last_row) : 0.0f));
+    lanes->lands[i] = lands;
+    lanes->tile_xy[i] = ((py >> kTileHeightBits) << 16) | (px >> kTileWidthBits);
+    lanes->entry_low[i] = ((first_offset + static_cast<uint32_t>(i)) << kPixelBits) |
+                          ((py & (kTileHeight - 1)) << kTileWidthBits) | (px & (kTileWidth - 1));
+    lanes->z_bits[i] = std::bit_cast<uint32_t>(z);
+  }
+}
+#pragma GCC pop_options
+
+// What binning records of a landing point. The bits of a positive float order as the float does,
+// so the depth test compares z_bits.
+struct Entry {
+  uint32_t low;  // offset and pixel
+  uint32_t z_bits;
+  uint32_t rgb;  // r | g << 8 | b << 16: the colour travels along, so no colour is looked up later
+};
+
+struct Run {
+  uint32_t tile;
+  uint32_t begin;  // its entries are [begin, the next run's begin)
+};
+
+// What one thread bins from its share of a sub-chunk.
+struct Bins {
+  PodBuffer<Entry> entries;
+  PodBuffer<Run> runs;  // ends with a kNoTile run marking the end of the last
+};
+
+// A run's entries, where they lie in their thread's list.
+struct SortedRun {
+  const Entry* first;
+  const Entry* last;
+};
+
+// A tile's buffers while its entries are applied.
+struct TileBuffer {
+  alignas(64) std::array<uint32_t, kTilePixels> depth_bits;
+  alignas(64) std::array<int32_t, kTilePixels> index;
+  alignas(64) std::array<geom::Rgb8, kTilePixels> rgb;
+  alignas(64) std::array<uint8_t, kTilePixels> mask;
+};
+
+}  // namespace
+
+struct CpuSplatter::Impl {
+  SplatOptions options;
+  int threads = 1;
+
+  bool in_frame = false;
+  std::vector<ViewState> views;
+  std::vector<SplatOutput>* outputs = nullptr;
+  uint32_t num_tiles = 0;
+  // Per tile: its real pixels once written, -1 while no entry has reached it.
+  std::vector<int32_t> tile_covered;
+  SplatSummary summary;
+
+  std::vector<Bins> bins;                // per thread
+  std::vector<uint32_t> tile_run_begin;  // counting sort of runs by tile: num_tiles + 1
+  PodBuffer<SortedRun> sorted_runs;      // by tile
+  std::vector<uint32_t> work;            // tiles with runs, increasing
+
+  size_t ViewOfTile(uint32_t tile) const {
+    size_t lo = 0, hi = views.size();
+    while (hi - lo > 1) {
+      const size_t mid = (lo + hi) / 2;
+      (views[mid].first_tile <= tile ? lo : hi) = mid;
+    }
+    return lo;
+  }
+
+  // Appends the entries and runs of points [begin, end), a whole number of blocks from sub_begin.
+  void Bin(std::span<const Eigen::Vector3f> points, std::span<const geom::Rgb8> colors,
+           int64_t begin, int64_t end, int64_t sub_begin, Bins* out) const;
+  void SortRuns(int num_bins);
+  // Prefetching runs on into the runs of the tiles to come, up to prefetch_end.
+  void Resolve(uint32_t tile, uint32_t prefetch_end, int64_t sub_begin, int64_t first_index,
+               TileBuffer* buffer);
+  void WriteEmptyTile(uint32_t tile);
+};
+
+void CpuSplatter::Impl::Bin(std::span<const Eigen::Vector3f> points,
+                            std::span<const geom::Rgb8> colors, int64_t begin, int64_t end,
+                            int64_t sub_begin, Bins* out) const {
+  alignas(64) float xs[kBlock], ys[kBlock], zs[kBlock];
+  BlockLanes lanes;
+  // The tile of the last entry, as (view << 32) | tile_xy: a run goes on while this stays.
+  uint64_t current = ~uint64_t{0};
+  for (int64_t block = begin; block < end; block += kBlock) {
+    const int n = static_cast<int>(std::min<int64_t>(kBlock, end - block));
+    for (int i = 0; i < kBlock; ++i) {
+      const Eigen::Vector3f& p = points[block + (i < n ? i : 0)];
+      xs[i] = p.x();
+      ys[i] = p.y();
+      zs[i] = p.z();
+    }
+    // The bounding box, four lanes at a time (a scalar min does not vectorize: NaN semantics).
+    Float4 lo_x = Load4(xs), hi_x = lo_x, lo_y = Load4(ys), hi_y = lo_y, lo_z = Load4(zs),
+           hi_z = lo_z;
+    for (int i = 4; i < kBlock; i += 4) {
+      const Float4 x = Load4(xs + i), y = Load4(ys + i), z = Load4(zs + i);
+      lo_x = x < lo_x ? x : lo_x;
+      hi_x = x > hi_x ? x : hi_x;
+      lo_y = y < lo_y ? y : lo_y;
+      hi_y = y > hi_y ? y : hi_y;
+      lo_z = z < lo_z ? z : lo_z;
+      hi_z = z > hi_z ? z : hi_z;
+    }
+    const std::array<float, 3> lo = {Min4(lo_x), Min4(lo_y), Min4(lo_z)};
+    const std::array<float, 3> hi = {Max4(hi_x), Max4(hi_y), Max4(hi_z)};
+    const std::array<float, 3> centre = {0.5f * (lo[0] + hi[0]), 0.5f * (lo[1] + hi[1]),
+                                         0.5f * (lo[2] + hi[2])};
+    const std::array<float, 3> half = {0.5f * (hi[0] - lo[0]), 0.5f * (hi[1] - lo[1]),
+                                       0.5f * (hi[2] - lo[2])};
+    const std::array<float, 3> reach = {std::abs(centre[0]) + half[0],
+                                        std::abs(centre[1]) + half[1],
+                                        std::abs(centre[2]) + half[2]};
+    out->entries.ReserveExtra(static_cast<size_t>(n) * views.size());
+    out->runs.ReserveExtra(static_cast<size_t>(n) * views.size());
+    const uint32_t first_offset = static_cast<uint32_t>(block - sub_begin);
+    for (size_t v = 0; v < views.size(); ++v) {
+      const ViewState& view = views[v];
+      if (Culled(view, centre, half, reach)) continue;
+      ProjectBlock(view.projection, xs, ys, zs, first_offset, &lanes);
+      for (int i = 0; i < n; ++i) {
+        if (!lanes.lands[i]) continue;
+        const uint64_t tile_key = (static_cast<uint64_t>(v) << 32) | lanes.tile_xy[i];
+        if (tile_key != current) {
+          current = tile_key;
+          const uint32_t tile = view.first_tile + (lanes.tile_xy[i] >> 16) * view.tiles_x +
+                                (lanes.tile_xy[i] & 0xFFFFu);
+          out->runs.PushBack({tile, static_cast<uint32_t>(out->entries.size())});
+        }
+        const geom::Rgb8& c = colors[block + i];
+        out->entries.PushBack(
+            {lanes.entry_low[i], lanes.z_bits[i],
+             c[0] | static_cast<uint32_t>(c[1]) << 8 | static_cast<uint32_t>(c[2]) << 16});
+      }
+    }
+  }
+}
+
+void CpuSplatter::Impl::SortRuns(int num_bins) {
+  std::fill(tile_run_begin.begin(), tile_run_begin.end(), 0u);
+  size_t num_runs = 0;
+  for (int t = 0; t < num_bins; ++t) {
+    const PodBuffer<Run>& runs = bins[t].runs;
+    for (size_t k = 0; k + 1 < runs.size(); ++k) ++tile_run_begin[runs[k].tile + 1];
+    num_runs += runs.size() - 1;
+  }
+  work.clear();
+  for (uint32_t tile = 0; tile < num_tiles; ++tile) {
+    if (tile_run_begin[tile + 1] > 0) work.push_back(tile);
+    tile_run_begin[tile + 1] += tile_run_begin[tile];
+  }
+  sorted_runs.resize(num_runs);
+  SortedRun* sorted = sorted_runs.data();
+  // tile_run_begin[tile] walks up to the next tile's begin while filling, and is restored below.
+  for (int t = 0; t < num_bins; ++t) {
+    const PodBuffer<Run>& runs = bins[t].runs;
+    const Entry* entries = bins[t].entries.data();
+    for (size_t k = 0; k + 1 < runs.size(); ++k) {
+      sorted[tile_run_begin[runs[k].tile]++] = {entries + runs[k].begin,
+                                                entries + runs[k + 1].begin};
+    }
+  }
+  for (uint32_t tile = num_tiles; tile > 0; --tile) tile_run_begin[tile] = tile_run_begin[tile - 1];
+  tile_run_begin[0] = 0;
+}
+
+void CpuSplatter::Impl::Resolve(uint32_t tile, uint32_t prefetch_end, int64_t sub_begin,
+                                int64_t first_index, TileBuffer* buffer) {
+  const size_t v = ViewOfTile(tile);
+  const ViewState& view = views[v];
+  SplatOutput& output = (*outputs)[v];
+  const uint32_t local = tile - view.first_tile;
+  const int x0 = static_cast<int>(local % view.tiles_x) * kTileWidth;
+  const int y0 = static_cast<int>(local / view.tiles_x) * kTileHeight;
+  const int nx = std::min(kTileWidth, view.projection.width - x0);
+  const int ny = std::min(kTileHeight, view.projection.height - y0);
+  uint32_t* depth_bits = buffer->depth_bits.data();
+  int32_t* index = buffer->index.data();
+  geom::Rgb8* rgb = buffer->rgb.data();
+
+  uint8_t* mask = buffer->mask.data();
+  // Pixels outside a partial tile stay empty and are never written out.
+  std::fill_n(depth_bits, kTilePixels, kEmptyDepthBits);
+  std::memset(index, 0xFF, kTilePixels * sizeof(int32_t));  // -1
+  std::memset(rgb, 0, kTilePixels * sizeof(geom::Rgb8));
+  std::memset(mask, 0, kTilePixels);
+  int32_t covered = 0;
+  if (tile_covered[tile] >= 0) {
+    for (int y = 0; y < ny; ++y) {
+      const size_t row = static_cast<size_t>(y0 + y) * output.depth.width + x0;
+      const int i = y * kTileWidth;
+      std::memcpy(depth_bits + i, &output.depth.pixels[row], nx * sizeof(float));
+      std::memcpy(index + i, &output.index.pixels[row], nx * sizeof(int32_t));
+      std::memcpy(rgb + i, &output.rgb.pixels[row], nx * sizeof(geom::Rgb8));
+      std::memcpy(mask + i, &output.mask.pixels[row], nx);
+    }
+    covered = tile_covered[tile];
+  }
+
+  // The runs of a tile lie far apart in the threads' lists: fetch them some runs ahead, enough to
+  // cover the latency of main memory.
+  constexpr uint32_t kPrefetchRuns = 8, kMaxLines = 8;
+  const SortedRun* runs = sorted_runs.data();
+  const uint32_t run_begin = tile_run_begin[tile], run_end = tile_run_begin[tile + 1];
+  const int32_t index_base = static_cast<int32_t>(first_index + sub_begin);
+  for (uint32_t q = run_begin; q < run_end; ++q) {
+    if (q + kPrefetchRuns < prefetch_end) {
+      const char* first = reinterpret_cast<const char*>(runs[q + kPrefetchRuns].first);
+      const char* last = std::min(reinterpret_cast<const char*>(runs[q + kPrefetchRuns].last),
+                                  first + 64 * kMaxLines);
+      for (const char* line = first; line < last; line += 64) __builtin_prefetch(line);
+    }
+    for (const Entry* e = runs[q].first; e < runs[q].last; ++e) {
+      const uint32_t pixel = e->low & (kTilePixels - 1);
+      const uint32_t offset = e->low >> kPixelBits;
+      const uint32_t z_bits = e->z_bits;
+      const int32_t point = index_base + static_cast<int32_t>(offset);
+      if (z_bits < depth_bits[pixel] || (z_bits == depth_bits[pixel] && point < index[pixel])) {
+        covered += 1 - mask[pixel];
+        mask[pixel] = 1;
+        depth_bits[pixel] = z_bits;
+        index[pixel] = point;
+        rgb[pixel] = {static_cast<uint8_t>(e->rgb), static_cast<uint8_t>(e->rgb >> 8),
+                      static_cast<uint8_t>(e->rgb >> 16)};
+      }
+    }
+  }
+
+  for (int y = 0; y < ny; ++y) {
+    const size_t row = static_cast<size_t>(y0 + y) * output.depth.width + x0;
+    const int i = y * kTileWidth;
+    StreamCopy(&output.depth.pixels[row], depth_bits + i, nx * sizeof(float));
+    StreamCopy(&output.index.pixels[row], index + i, nx * sizeof(int32_t));
+    StreamCopy(&output.rgb.pixels[row], rgb + i, nx * sizeof(geom::Rgb8));
+    StreamCopy(&output.mask.pixels[row], mask + i, nx);
+  }
+  tile_covered[tile] = covered;
+}
+
+void CpuSplatter::Impl::WriteEmptyTile(uint32_t tile) {
+  const size_t v = ViewOfTile(tile);
+  const ViewState& view = views[v];
+  SplatOutput& output = (*outputs)[v];
+  const uint32_t local = tile - view.first_tile;
+  const int x0 = static_cast<int>(local % view.tiles_x) * kTileWidth;
+  const int y0 = static_cast<int>(local / view.tiles_x) * kTileHeight;
+  const int nx = std::min(kTileWidth, view.projection.width - x0);
+  const int ny = std::min(kTileHeight, view.projection.height - y0);
+  for (int y = 0; y < ny; ++y) {
+    const size_t row = static_cast<size_t>(y0 + y) * output.depth.width + x0;
+    std::fill_n(&output.depth.pixels[row], nx, kInf);
+    std::fill_n(&output.index.pixels[row], nx, -1);
+    std::fill_n(&output.rgb.pixels[row], nx, geom::Rgb8{0, 0, 0});
+    std::fill_n(&output.mask.pixels[row], nx, uint8_t{0});
+  }
+}
+
+CpuSplatter::CpuSplatter(const SplatOptions& options) : impl_(std::make_unique<Impl>()) {
+  options.Check();
+  impl_->options = options;
+  impl_->threads = options.threads > 0
+                       ? options.threads
+                       : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  impl_->bins.resize(impl_->threads);
+}
+
+CpuSplatter::~CpuSplatter() = default;
+
+int CpuSplatter::threads() const { return impl_->threads; }
+
+void CpuSplatter::Begin(std::span<const SplatView> views, std::vector<SplatOutput>* outputs) {
+  Impl& impl = *impl_;
+  if (outputs == nullptr) throw std::invalid_argument("CpuSplatter::Begin: outputs is null");
+  std::vector<ViewState> states;
+  states.reserve(views.size());
+  uint64_t num_tiles = 0;
+  for (const SplatView& view : views) {
+    states.push_back(MakeViewState(view, impl.options.near_z));
+    states.back().first_tile = static_cast<uint32_t>(num_tiles);
+    num_tiles += static_cast<uint64_t>(states.back().tiles_x) * states.back().tiles_y;
+    if (num_tiles >= kNoTile) {
+      throw std::invalid_argument("CpuSplatter::Begin: the views hold more than 2^32 - 2 tiles");
+    }
+  }
+  impl.views = std::move(states);
+  impl.num_tiles = static_cast<uint32_t>(num_tiles);
+  impl.tile_covered.assign(impl.num_tiles, -1);
+  impl.tile_run_begin.assign(static_cast<size_t>(impl.num_tiles) + 1, 0u);
+  impl.outputs = outputs;
+  outputs->resize(views.size());
+  for (size_t v = 0; v < views.size(); ++v) {
+    const int w = impl.views[v].projection.width, h = impl.views[v].projection.height;
+    SplatOutput& output = (*outputs)[v];
+    AllocateImage(&output.rgb, w, h, geom::Rgb8{0, 0, 0});
+    AllocateImage(&output.depth, w, h, kInf);
+    AllocateImage(&output.index, w, h, int32_t{-1});
+    AllocateImage(&output.mask, w, h, uint8_t{0});
+  }
+  impl.summary = SplatSummary();
+  impl.in_frame = true;
+}
+
+void CpuSplatter::Add(std::span<const Eigen::Vector3f> points_in_scan,
+                      std::span<const geom::Rgb8> colors, int64_t first_index) {
+  Impl& impl = *impl_;
+  if (!impl.in_frame) throw std::logic_error("CpuSplatter::Add outside Begin..Finish");
+  if (colors.size() != points_in_scan.size()) {
+    throw std::invalid_argument("CpuSplatter::Add: " + std::to_string(points_in_scan.size()) +
+                                " points but " + std::to_string(colors.size()) + " colours");
+  }
+  const int64_t n = static_cast<int64_t>(points_in_scan.size());
+  if (first_index < 0 || first_index + n - 1 > std::numeric_limits<int32_t>::max()) {
+    throw std::invalid_argument("CpuSplatter::Add: point indices must lie in [0, 2^31 - 1]");
+  }
+  impl.summary.points += n;
+  if (n == 0 || impl.views.empty()) return;
+
+  const int64_t sub_chunk = std::clamp<int64_t>(
+      kMaxEntriesPerSubChunk / static_cast<int64_t>(impl.views.size()), kBlock, kMaxSubChunk);
+  std::vector<TileBuffer> buffers(impl.threads);
+  for (int64_t sub_begin = 0; sub_begin < n; sub_begin += sub_chunk) {
+    const int64_t sub_end = std::min(n, sub_begin + sub_chunk);
+    const int64_t num_blocks = (sub_end - sub_begin + kBlock - 1) / kBlock;
+    const int num_bins = static_cast<int>(std::min<int64_t>(impl.threads, num_blocks));
+    // Threads take blocks as they come, whole blocks from sub_begin, so that blocks and their
+    // culling do not depend on the threads; a thread held up elsewhere holds no one up.
+    constexpr int64_t kBlocksPerGrab = 256;
+    std::atomic<int64_t> next_block{0};
+    RunThreads(num_bins, [&](int t) {
+      Bins& bins = impl.bins[t];
+      bins.entries.clear();
+      bins.runs.clear();
+      for (int64_t block = next_block.fetch_add(kBlocksPerGrab); block < num_blocks;
+           block = next_block.fetch_add(kBlocksPerGrab)) {
+        const int64_t begin = sub_begin + block * kBlock;
+        impl.Bin(points_in_scan, colors, begin, std::min(sub_end, begin + kBlocksPerGrab * kBlock),
+                 sub_begin, &bins);
+      }
+      bins.runs.ReserveExtra(1);
+      bins.runs.PushBack({kNoTile, static_cast<uint32_t>(bins.entries.size())});
+    });
+    for (int t = 0; t < num_bins; ++t) {
+      impl.summary.landed += static_cast<int64_t>(impl.bins[t].entries.size());
+    }
+    impl.SortRuns(num_bins);
+
+    // Threads take runs of consecutive tiles, whose runs lie together in sorted_runs, so that
+    // prefetching carries on from one tile into the next.
+    constexpr size_t kTilesPerGrab = 16;
+    std::atomic<size_t> next{0};
+    const int resolvers = static_cast<int>(std::min<size_t>(impl.threads, impl.work.size()));
+    RunThreads(resolvers, [&](int t) {
+      for (size_t begin = next.fetch_add(kTilesPerGrab); begin < impl.work.size();
+           begin = next.fetch_add(kTilesPerGrab)) {
+        const size_t end = std::min(impl.work.size(), begin + kTilesPerGrab);
+        const uint32_t prefetch_end = impl.tile_run_begin[impl.work[end - 1] + 1];
+        for (size_t i = begin; i < end; ++i) {
+          impl.Resolve(impl.work[i], prefetch_end, sub_begin, first_index, &buffers[t]);
+        }
+      }
+      StreamFence();
+    });
+  }
+}
+
+SplatSummary CpuSplatter::Finish() {
+  Impl& impl = *impl_;
+  if (!impl.in_frame) throw std::logic_error("CpuSplatter::Finish without Begin");
+  std::atomic<uint32_t> next{0};
+  const int writers = static_cast<int>(std::min<uint64_t>(impl.threads, impl.num_tiles));
+  RunThreads(writers, [&](int) {
+    constexpr uint32_t kTilesPerGrab = 64;
+    for (uint32_t begin = next.fetch_add(kTilesPerGrab); begin < impl.num_tiles;
+         begin = next.fetch_add(kTilesPerGrab)) {
+      const uint32_t end = std::min(impl.num_tiles, begin + kTilesPerGrab);
+      for (uint32_t tile = begin; tile < end; ++tile) {
+        if (impl.tile_covered[tile] < 0) impl.WriteEmptyTile(tile);
+      }
+    }
+  });
+  for (int32_t covered : impl.tile_covered) impl.summary.covered += std::max(covered, 0);
+  impl.in_frame = false;
+  impl.outputs = nullptr;
+  return impl.summary;
+}
+
+}  // namespace scanmerge::render

@@ -1,0 +1,461 @@
+#include "render/cpu_splatter.h"
+
+#include <algorithm>
+#include <bit>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <numbers>
+#include <random>
+#include <stdexcept>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <Eigen/Geometry>
+
+#include "geom/camera.h"
+#include "geom/rigid3.h"
+#include "render/cube_map.h"
+#include "render/splat.h"
+
+namespace scanmerge::render {
+namespace {
+
+constexpr float kInf = std::numeric_limits<float>::infinity();
+
+struct Cloud {
+  std::vector<Eigen::Vector3f> points;
+  std::vector<geom::Rgb8> colors;
+
+  void Add(const Eigen::Vector3f& p, const geom::Rgb8& c) {
+    points.push_back(p);
+    colors.push_back(c);
+  }
+};
+
+SplatView PinholeView(int width, int height, double f, const geom::Rigid3& cam_from_scan = {}) {
+  return {geom::Camera::Pinhole(1, width, height, f, f, 0.5 * width, 0.5 * height), cam_from_scan};
+}
+
+// The rule of splat.h run point by point through SplatProjection::Project into a plain z-buffer.
+std::vector<SplatOutput> Reference(const Cloud& cloud, std::span<const SplatView> views,
+                                   float near_z = SplatOptions().near_z) {
+  std::vector<SplatOutput> outputs(views.size());
+  for (size_t v = 0; v < views.size(); ++v) {
+    const SplatProjection projection = SplatProjection::FromView(views[v], near_z);
+    const int w = projection.width, h = projection.height;
+    SplatOutput& out = outputs[v];
+    out.rgb = Image<geom::Rgb8>(w, h, geom::Rgb8{0, 0, 0});
+    out.depth = Image<float>(w, h, kInf);
+    out.index = Image<int32_t>(w, h, -1);
+    out.mask = Image<uint8_t>(w, h, 0);
+    for (size_t i = 0; i < cloud.points.size(); ++i) {
+      int x, y;
+      float z;
+      if (!projection.Project(cloud.points[i], &x, &y, &z)) continue;
+      const int32_t index = static_cast<int32_t>(i);
+      if (out.mask(x, y) &&
+          (z > out.depth(x, y) || (z == out.depth(x, y) && index > out.index(x, y)))) {
+        continue;
+      }
+      out.rgb(x, y) = cloud.colors[i];
+      out.depth(x, y) = z;
+      out.index(x, y) = index;
+      out.mask(x, y) = 1;
+    }
+  }
+  return outputs;
+}
+
+// Bit for bit, depth compared as bits so that +inf and every float are matched exactly.
+void ExpectSame(const std::vector<SplatOutput>& actual, const std::vector<SplatOutput>& expected) {
+  ASSERT_EQ(actual.size(), expected.size());
+  for (size_t v = 0; v < actual.size(); ++v) {
+    const SplatOutput& a = actual[v];
+    const SplatOutput& e = expected[v];
+    ASSERT_EQ(a.depth.width, e.depth.width);
+    ASSERT_EQ(a.depth.height, e.depth.height);
+    int64_t differences = 0;
+    for (size_t i = 0; i < e.depth.pixels.size(); ++i) {
+      if (std::bit_cast<uint32_t>(a.depth.pixels[i]) !=
+              std::bit_cast<uint32_t>(e.depth.pixels[i]) ||
+          a.index.pixels[i] != e.index.pixels[i] || a.rgb.pixels[i] != e.rgb.pixels[i] ||
+          a.mask.pixels[i] != e.mask.pixels[i]) {
+        if (++differences <= 3) {
+          ADD_FAILURE() << "view " << v << " pixel (" << i % e.depth.width << ", "
+                        << i / e.depth.width << "): index " << a.index.pixels[i] << " vs "
+                        << e.index.pixels[i] << ", depth " << a.depth.pixels[i] << " vs "
+                        << e.depth.pixels[i];
+        }
+      }
+    }
+    EXPECT_EQ(differences, 0) << "view " << v;
+  }
+}
+
+// Points on and off a sphere of radius ~10 m in scan order, with outliers, points behind, near the
+// camera, on cube edges and corners, and non-finite ones.
+Cloud MixedScan(int64_t n, uint32_t seed) {
+  Cloud cloud;
+  std::mt19937 random(seed);
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  const int rings = static_cast<int>(std::sqrt(static_cast<double>(n)));
+  for (int r = 0; r < rings; ++r) {
+    const double elevation = -0.5 * std::numbers::pi + std::numbers::pi * (r + 0.5) / rings;
+    for (int j = 0; j < rings; ++j) {
+      const double azimuth = 2.0 * std::numbers::pi * j / rings;
+      const double radius = 10.0 + 0.5 * uniform(random);
+      cloud.Add(Eigen::Vector3d(radius * std::cos(elevation) * std::cos(azimuth),
+                                radius * std::cos(elevation) * std::sin(azimuth),
+                                radius * std::sin(elevation))
+                    .cast<float>(),
+                geom::Rgb8{static_cast<uint8_t>(r), static_cast<uint8_t>(j),
+                           static_cast<uint8_t>(random())});
+    }
+  }
+  for (int i = 0; i < 2000; ++i) {
+    cloud.Add(Eigen::Vector3f(40 * uniform(random) - 20, 40 * uniform(random) - 20,
+                              40 * uniform(random) - 20),
+              geom::Rgb8{1, 2, 3});
+  }
+  for (float a : {-3.0f, 3.0f}) {
+    for (float b : {-3.0f, 3.0f}) {
+      for (float c : {-3.0f, -1.0f, 0.0f, 2.0f, 3.0f}) {
+        cloud.Add(Eigen::Vector3f(a, b, c), geom::Rgb8{9, 9, 9});
+        cloud.Add(Eigen::Vector3f(c, a, b), geom::Rgb8{8, 8, 8});
+        cloud.Add(Eigen::Vector3f(a, c, b), geom::Rgb8{7, 7, 7});
+      }
+    }
+  }
+  cloud.Add(Eigen::Vector3f(0, 0, 0), geom::Rgb8{6, 6, 6});
+  cloud.Add(Eigen::Vector3f(1e-4f, 0, 0), geom::Rgb8{6, 6, 6});
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  cloud.Add(Eigen::Vector3f(nan, 1, 1), geom::Rgb8{5, 5, 5});
+  cloud.Add(Eigen::Vector3f(kInf, 0, 0), geom::Rgb8{5, 5, 5});
+  cloud.Add(Eigen::Vector3f(0, -kInf, 3), geom::Rgb8{5, 5, 5});
+  return cloud;
+}
+
+// A cube map, a tilted off-centre pinhole view and a small one that sees only part of the scene.
+std::vector<SplatView> MixedViews() {
+  std::vector<SplatView> views = CubeMapViews(96);
+  const Eigen::Quaterniond tilt(Eigen::AngleAxisd(0.4, Eigen::Vector3d(1, 2, 0.5).normalized()));
+  views.push_back(PinholeView(150, 90, 70.0, geom::Rigid3(tilt, Eigen::Vector3d(0.5, -1, 2))));
+  views.push_back({geom::Camera::Pinhole(2, 33, 17, 40, 45, 3.5, 20),
+                   geom::Rigid3(Eigen::Quaterniond::Identity(), Eigen::Vector3d(0, 0, 1))});
+  return views;
+}
+
+std::vector<SplatOutput> RenderInChunks(const Cloud& cloud, std::span<const SplatView> views,
+                                        int threads, size_t chunk, bool reverse_chunks) {
+  CpuSplatter splatter(SplatOptions{.threads = threads});
+  std::vector<SplatOutput> outputs;
+  splatter.Begin(views, &outputs);
+  std::vector<size_t> starts;
+  for (size_t begin = 0; begin < cloud.points.size(); begin += chunk) starts.push_back(begin);
+  if (reverse_chunks) std::reverse(starts.begin(), starts.end());
+  for (size_t begin : starts) {
+    const size_t n = std::min(chunk, cloud.points.size() - begin);
+    splatter.Add(std::span(cloud.points).subspan(begin, n),
+                 std::span(cloud.colors).subspan(begin, n), static_cast<int64_t>(begin));
+  }
+  splatter.Finish();
+  return outputs;
+}
+
+TEST(CpuSplatterTest, ConstantColourPlaneHasItsColourAndDepthEverywhere) {
+  // A plane 5 m in front of a 40 x 30 camera, sampled four times per pixel.
+  const SplatView view = PinholeView(40, 30, 25.0);
+  Cloud plane;
+  for (int y = 0; y < 60; ++y) {
+    for (int x = 0; x < 80; ++x) {
+      const double u = (x + 0.5) / 2.0, v = (y + 0.5) / 2.0;
+      plane.Add(
+          Eigen::Vector3d((u - 20.0) / 25.0 * 5.0, (v - 15.0) / 25.0 * 5.0, 5.0).cast<float>(),
+          geom::Rgb8{10, 200, 30});
+    }
+  }
+  CpuSplatter splatter;
+  std::vector<SplatOutput> outputs;
+  const SplatSummary summary = splatter.Render(plane.points, plane.colors, {&view, 1}, &outputs);
+  EXPECT_EQ(summary.points, 4800);
+  EXPECT_EQ(summary.landed, 4800);
+  EXPECT_EQ(summary.covered, 1200);
+  const SplatOutput& out = outputs[0];
+  const SplatProjection projection = SplatProjection::FromView(view, SplatOptions().near_z);
+  for (int y = 0; y < 30; ++y) {
+    for (int x = 0; x < 40; ++x) {
+      EXPECT_EQ(out.mask(x, y), 1);
+      EXPECT_EQ(out.rgb(x, y), (geom::Rgb8{10, 200, 30}));
+      EXPECT_EQ(out.depth(x, y), 5.0f);
+      // All four samples tie at z = 5: the first of them in index order wins.
+      const int32_t i = out.index(x, y);
+      ASSERT_GE(i, 0);
+      EXPECT_EQ(i, (2 * y) * 80 + 2 * x);
+      int px, py;
+      float z;
+      ASSERT_TRUE(projection.Project(plane.points[i], &px, &py, &z));
+      EXPECT_EQ(px, x);
+      EXPECT_EQ(py, y);
+    }
+  }
+}
+
+TEST(CpuSplatterTest, TiltedPlaneHasItsZDepth) {
+  // The camera 3 m above the plane z = 0 of the scan, looking down it at 30 degrees from vertical:
+  // each pixel's depth is the z of its viewing ray's hit, 3 / (ray . down) along the axis.
+  const double tilt = std::numbers::pi / 6;
+  const Eigen::Matrix3d scan_from_cam =
+      Eigen::AngleAxisd(tilt, Eigen::Vector3d::UnitX()).toRotationMatrix() *
+      Eigen::Vector3d(1, -1, -1).asDiagonal();
+  const Eigen::Vector3d centre(0.2, -0.4, 3.0);
+  const geom::Rigid3 scan_from_cam_pose(Eigen::Quaterniond(scan_from_cam), centre);
+  const SplatView view = PinholeView(64, 48, 40.0, scan_from_cam_pose.Inverse());
+  Cloud plane;
+  for (int y = -300; y < 300; ++y) {
+    for (int x = -300; x < 300; ++x)
+      plane.Add(Eigen::Vector3f(0.02f * x, 0.02f * y, 0), {50, 60, 70});
+  }
+  CpuSplatter splatter;
+  std::vector<SplatOutput> outputs;
+  splatter.Render(plane.points, plane.colors, {&view, 1}, &outputs);
+  const geom::Camera& camera = view.camera;
+  int checked = 0;
+  for (int y = 0; y < 48; ++y) {
+    for (int x = 0; x < 64; ++x) {
+      ASSERT_EQ(outputs[0].mask(x, y), 1) << x << " " << y;
+      // The winning point lies on the plane, within the pixel: its depth is the ray's depth at
+      // the pixel up to the pixel's footprint.
+      const Eigen::Vector3d ray =
+          camera.CamFromImg(Eigen::Vector2d(x + 0.5, y + 0.5)).homogeneous();
+      const Eigen::Vector3d ray_in_scan = scan_from_cam * ray;
+      const double z = -centre.z() / ray_in_scan.z();
+      EXPECT_NEAR(outputs[0].depth(x, y), z, 0.05 * z) << x << " " << y;
+      const Eigen::Vector3d point = plane.points[outputs[0].index(x, y)].cast<double>();
+      EXPECT_NEAR(outputs[0].depth(x, y), (view.cam_from_scan * point).z(), 1e-5);
+      ++checked;
+    }
+  }
+  EXPECT_EQ(checked, 64 * 48);
+}
+
+TEST(CpuSplatterTest, PointOnCubeCornerLandsOnItsThreeFaces) {
+  const std::vector<SplatView> views = CubeMapViews(8);
+  Cloud cloud;
+  cloud.Add(Eigen::Vector3f(-4, 4, -4), geom::Rgb8{1, 2, 3});  // the -X, +Y, -Z corner
+  CpuSplatter splatter;
+  std::vector<SplatOutput> outputs;
+  const SplatSummary summary = splatter.Render(cloud.points, cloud.colors, views, &outputs);
+  EXPECT_EQ(summary.landed, 3);
+  EXPECT_EQ(summary.covered, 3);
+  // -X: right +Z (u = 0), down +Y (v = 8); +Y: right +X (u = 0), down -Z (v = 8); -Z: right -X
+  // (u = 8), down +Y (v = 8).
+  const std::array<std::array<int, 3>, 3> expected = {{{1, 0, 7}, {2, 0, 7}, {5, 7, 7}}};
+  for (const auto& [face, x, y] : expected) {
+    EXPECT_EQ(outputs[face].index(x, y), 0) << face;
+    EXPECT_EQ(outputs[face].depth(x, y), 4.0f) << face;
+    EXPECT_EQ(outputs[face].rgb(x, y), (geom::Rgb8{1, 2, 3}));
+  }
+  int real = 0;
+  for (const SplatOutput& out : outputs)
+    real += std::count(out.mask.pixels.begin(), out.mask.pixels.end(), 1);
+  EXPECT_EQ(real, 3);
+}
+
+TEST(CpuSplatterTest, PointsBehindOrAtTheNearPlaneAreDropped) {
+  const SplatView view = PinholeView(16, 16, 8.0);
+  Cloud cloud;
+  cloud.Add(Eigen::Vector3f(0, 0, -5), {1, 1, 1});     // behind, would project to the centre
+  cloud.Add(Eigen::Vector3f(1, 1, -5), {1, 1, 1});     // behind, mirrored into the image
+  cloud.Add(Eigen::Vector3f(0, 0, 0), {1, 1, 1});      // at the centre of projection
+  cloud.Add(Eigen::Vector3f(0, 0, 1e-3f), {1, 1, 1});  // at near_z exactly: z <= near_z
+  cloud.Add(Eigen::Vector3f(0, 0, 2e-3f), {9, 9, 9});  // just beyond: lands
+  cloud.Add(Eigen::Vector3f(0, 0, 1e-3f), {1, 1, 1});
+  CpuSplatter splatter;
+  std::vector<SplatOutput> outputs;
+  const SplatSummary summary = splatter.Render(cloud.points, cloud.colors, {&view, 1}, &outputs);
+  EXPECT_EQ(summary.landed, 1);
+  EXPECT_EQ(summary.covered, 1);
+  EXPECT_EQ(outputs[0].index(8, 8), 4);
+  EXPECT_EQ(outputs[0].rgb(8, 8), (geom::Rgb8{9, 9, 9}));
+
+  // A larger near_z drops that point too.
+  CpuSplatter far_splatter(SplatOptions{.near_z = 0.01f});
+  EXPECT_EQ(far_splatter.Render(cloud.points, cloud.colors, {&view, 1}, &outputs).landed, 0);
+  EXPECT_EQ(outputs[0].index(8, 8), -1);
+  EXPECT_EQ(outputs[0].depth(8, 8), kInf);
+}
+
+TEST(CpuSplatterTest, NearestPointWins) {
+  const SplatView view = PinholeView(8, 8, 4.0);
+  Cloud cloud;
+  cloud.Add(Eigen::Vector3f(0, 0, 3), {1, 0, 0});
+  cloud.Add(Eigen::Vector3f(0, 0, 2), {0, 1, 0});  // nearer, later: wins
+  cloud.Add(Eigen::Vector3f(0, 0, 2.5f), {0, 0, 1});
+  CpuSplatter splatter;
+  std::vector<SplatOutput> outputs;
+  const SplatSummary summary = splatter.Render(cloud.points, cloud.colors, {&view, 1}, &outputs);
+  EXPECT_EQ(summary.landed, 3);
+  EXPECT_EQ(summary.covered, 1);
+  EXPECT_EQ(outputs[0].index(4, 4), 1);
+  EXPECT_EQ(outputs[0].depth(4, 4), 2.0f);
+  EXPECT_EQ(outputs[0].rgb(4, 4), (geom::Rgb8{0, 1, 0}));
+}
+
+TEST(CpuSplatterTest, EqualDepthGoesToTheLowerIndexWhateverTheOrder) {
+  const SplatView view = PinholeView(8, 8, 4.0);
+  const std::vector<Eigen::Vector3f> point = {Eigen::Vector3f(0.1f, 0, 2)};
+  const std::vector<Eigen::Vector3f> twin = {Eigen::Vector3f(0.12f, 0, 2)};  // same pixel, same z
+  const std::vector<geom::Rgb8> red = {{255, 0, 0}}, blue = {{0, 0, 255}};
+  for (bool lower_first : {true, false}) {
+    CpuSplatter splatter;
+    std::vector<SplatOutput> outputs;
+    splatter.Begin({&view, 1}, &outputs);
+    if (lower_first) {
+      splatter.Add(point, red, 5);
+      splatter.Add(twin, blue, 9);
+    } else {
+      splatter.Add(twin, blue, 9);
+      splatter.Add(point, red, 5);
+    }
+    splatter.Finish();
+    EXPECT_EQ(outputs[0].index(4, 4), 5);
+    EXPECT_EQ(outputs[0].rgb(4, 4), (geom::Rgb8{255, 0, 0}));
+  }
+  // Within one chunk, too.
+  Cloud cloud;
+  cloud.Add(twin[0], blue[0]);
+  cloud.Add(point[0], red[0]);
+  CpuSplatter splatter;
+  std::vector<SplatOutput> outputs;
+  splatter.Render(cloud.points, cloud.colors, {&view, 1}, &outputs);
+  EXPECT_EQ(outputs[0].index(4, 4), 0);
+  EXPECT_EQ(outputs[0].rgb(4, 4), (geom::Rgb8{0, 0, 255}));
+}
+
+TEST(CpuSplatterTest, MatchesTheRuleBitForBit) {
+  const Cloud cloud = MixedScan(60000, 1);
+  const std::vector<SplatView> views = MixedViews();
+  const std::vector<SplatOutput> expected = Reference(cloud, views);
+  CpuSplatter splatter;
+  std::vector<SplatOutput> outputs;
+  const SplatSummary summary = splatter.Render(cloud.points, cloud.colors, views, &outputs);
+  ExpectSame(outputs, expected);
+  int64_t covered = 0;
+  for (const SplatOutput& out : expected)
+    covered += std::count(out.mask.pixels.begin(), out.mask.pixels.end(), 1);
+  EXPECT_EQ(summary.covered, covered);
+  EXPECT_EQ(summary.points, static_cast<int64_t>(cloud.points.size()));
+  EXPECT_GT(summary.landed, summary.covered);
+}
+
+TEST(CpuSplatterTest, ChunkedEqualsOneShotInAnyChunkOrder) {
+  const Cloud cloud = MixedScan(40000, 2);
+  const std::vector<SplatView> views = MixedViews();
+  const std::vector<SplatOutput> one_shot =
+      RenderInChunks(cloud, views, 2, cloud.points.size(), false);
+  ExpectSame(RenderInChunks(cloud, views, 2, 7919, false), one_shot);
+  ExpectSame(RenderInChunks(cloud, views, 2, 1000, true), one_shot);
+  ExpectSame(RenderInChunks(cloud, views, 2, 1, false), RenderInChunks(cloud, views, 1, 1, true));
+}
+
+TEST(CpuSplatterTest, SameImagesAtAnyThreadCount) {
+  const Cloud cloud = MixedScan(50000, 3);
+  const std::vector<SplatView> views = MixedViews();
+  const std::vector<SplatOutput> one = RenderInChunks(cloud, views, 1, cloud.points.size(), false);
+  ExpectSame(RenderInChunks(cloud, views, 2, cloud.points.size(), false), one);
+  ExpectSame(RenderInChunks(cloud, views, 3, cloud.points.size(), false), one);
+  ExpectSame(RenderInChunks(cloud, views, 7, 12345, false), one);
+}
+
+TEST(CpuSplatterTest, ManyViewsSplitAChunkIntoSubChunks) {
+  // 128 views make sub-chunks of 2^25 / 128 = 262144 points: this chunk takes three, and tiles
+  // filled by one are read back by the next.
+  std::vector<SplatView> views;
+  for (int i = 0; i < 128; ++i) {
+    const Eigen::Quaterniond turn(
+        Eigen::AngleAxisd(2.0 * std::numbers::pi * i / 128, Eigen::Vector3d::UnitY()));
+    views.push_back(PinholeView(8, 8, 40.0, geom::Rigid3(turn, Eigen::Vector3d::Zero())));
+  }
+  Cloud cloud;
+  std::mt19937 random(4);
+  std::uniform_real_distribution<float> uniform(-1.0f, 1.0f);
+  for (int i = 0; i < 600000; ++i) {
+    const float angle = 2.0f * std::numbers::pi_v<float> * (i % 1000) / 1000.0f;
+    cloud.Add(Eigen::Vector3f(5 * std::sin(angle), 0.3f * uniform(random), 5 * std::cos(angle)) *
+                  (1.0f + 0.1f * uniform(random)),
+              geom::Rgb8{static_cast<uint8_t>(i), static_cast<uint8_t>(i >> 8), 0});
+  }
+  CpuSplatter splatter(SplatOptions{.threads = 2});
+  std::vector<SplatOutput> outputs;
+  splatter.Render(cloud.points, cloud.colors, views, &outputs);
+  ExpectSame(outputs, Reference(cloud, views));
+}
+
+TEST(CpuSplatterTest, ReusedOutputsKeepNothingOfTheLastFrame) {
+  const std::vector<SplatView> views = MixedViews();
+  const Cloud dense = MixedScan(40000, 5);
+  Cloud sparse;
+  sparse.Add(Eigen::Vector3f(0, 0, 7), {4, 4, 4});
+  sparse.Add(Eigen::Vector3f(8, 1, 1), {5, 5, 5});
+  CpuSplatter splatter;
+  std::vector<SplatOutput> outputs;
+  splatter.Render(dense.points, dense.colors, views, &outputs);
+  const SplatSummary summary = splatter.Render(sparse.points, sparse.colors, views, &outputs);
+  ExpectSame(outputs, Reference(sparse, views));
+  EXPECT_EQ(summary.points, 2);
+  // A new frame of other sizes gets images of its own sizes.
+  const std::vector<SplatView> small = CubeMapViews(4);
+  splatter.Render(sparse.points, sparse.colors, small, &outputs);
+  ExpectSame(outputs, Reference(sparse, small));
+}
+
+TEST(CpuSplatterTest, NoPointsGiveEmptyImages) {
+  const std::vector<SplatView> views = CubeMapViews(70);
+  CpuSplatter splatter;
+  std::vector<SplatOutput> outputs;
+  const SplatSummary summary = splatter.Render({}, {}, views, &outputs);
+  EXPECT_EQ(summary.covered, 0);
+  ExpectSame(outputs, Reference(Cloud(), views));
+}
+
+TEST(CpuSplatterTest, RejectsBadInput) {
+  EXPECT_THROW(CpuSplatter(SplatOptions{.near_z = 0.0f}), std::invalid_argument);
+  EXPECT_THROW(CpuSplatter(SplatOptions{.near_z = std::numeric_limits<float>::quiet_NaN()}),
+               std::invalid_argument);
+  EXPECT_THROW(CpuSplatter(SplatOptions{.near_z = kInf}), std::invalid_argument);
+  EXPECT_THROW(CpuSplatter(SplatOptions{.threads = -1}), std::invalid_argument);
+
+  CpuSplatter splatter;
+  std::vector<SplatOutput> outputs;
+  const std::vector<Eigen::Vector3f> points = {{0, 0, 1}, {0, 0, 2}};
+  const std::vector<geom::Rgb8> colors = {{1, 1, 1}, {2, 2, 2}};
+  EXPECT_THROW(splatter.Add(points, colors, 0), std::logic_error);
+  EXPECT_THROW(splatter.Finish(), std::logic_error);
+
+  SplatView distorted = PinholeView(8, 8, 4.0);
+  distorted.camera.model = geom::CameraModel::kSimpleRadial;
+  distorted.camera.params = {4.0, 4.0, 4.0, 0.0};
+  EXPECT_THROW(splatter.Begin({&distorted, 1}, &outputs), std::invalid_argument);
+  SplatView bad_focal = PinholeView(8, 8, -4.0);
+  EXPECT_THROW(splatter.Begin({&bad_focal, 1}, &outputs), std::invalid_argument);
+  SplatView empty_camera = PinholeView(0, 8, 4.0);
+  EXPECT_THROW(splatter.Begin({&empty_camera, 1}, &outputs), std::invalid_argument);
+  SplatView nan_pose = PinholeView(8, 8, 4.0);
+  nan_pose.cam_from_scan.translation.x() = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_THROW(splatter.Begin({&nan_pose, 1}, &outputs), std::invalid_argument);
+  const SplatView good = PinholeView(8, 8, 4.0);
+  EXPECT_THROW(splatter.Begin({&good, 1}, nullptr), std::invalid_argument);
+
+  splatter.Begin({&good, 1}, &outputs);
+  EXPECT_THROW(splatter.Add(points, std::span(colors).first(1), 0), std::invalid_argument);
+  EXPECT_THROW(splatter.Add(points, colors, -1), std::invalid_argument);
+  EXPECT_THROW(splatter.Add(points, colors, std::numeric_limits<int32_t>::max()),
+               std::invalid_argument);
+  splatter.Add(points, colors, std::numeric_limits<int32_t>::max() - 1);  // the last two indices
+  splatter.Finish();
+  EXPECT_EQ(outputs[0].index(4, 4), std::numeric_limits<int32_t>::max() - 1);
+}
+
+}  // namespace
+}  // namespace scanmerge::render
