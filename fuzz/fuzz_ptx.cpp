@@ -1,0 +1,9 @@
+// libFuzzer target: Leica PTX files through ReadPtx.
+#include <cstddef>
+#include <cstdint>
+
+#include "fuzz/target.h"
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  return scanmerge::fuzz::RunOne(scanmerge::fuzz::Format::kPtx, data, size);
+}
