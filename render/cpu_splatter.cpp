@@ -18,6 +18,8 @@
 #endif
 #if defined(__SSE2__)
 #include <emmintrin.h>
+
+#include "render/parallel.h"
 #endif
 
 namespace scanmerge::render {
@@ -126,32 +128,6 @@ class PodBuffer {
   size_t size_ = 0;
   size_t capacity_ = 0;
 };
-
-// Runs body(t) for t in [0, n): t = 0 on the calling thread. The first exception is rethrown once
-// all have stopped.
-template <typename Body>
-void RunThreads(int n, const Body& body) {
-  if (n <= 1) {
-    body(0);
-    return;
-  }
-  std::exception_ptr error;
-  std::mutex mutex;
-  auto guarded = [&](int t) {
-    try {
-      body(t);
-    } catch (...) {
-      std::lock_guard<std::mutex> lock(mutex);
-      if (!error) error = std::current_exception();
-    }
-  };
-  std::vector<std::thread> workers;
-  workers.reserve(n - 1);
-  for (int t = 1; t < n; ++t) workers.emplace_back(guarded, t);
-  guarded(0);
-  for (std::thread& worker : workers) worker.join();
-  if (error) std::rethrow_exception(error);
-}
 
 // A frustum plane in the scan frame: a point p is inside when dot(normal, p) + offset >= 0, which
 // for the side planes is the rule's 0 <= u <= width, 0 <= v <= height multiplied by z > 0.

@@ -10,6 +10,8 @@
 #include <thread>
 #include <vector>
 
+#include "render/parallel.h"
+
 namespace scanmerge::render {
 
 namespace {
@@ -20,31 +22,6 @@ constexpr int32_t kNone = -1;
 // column within reach as -2 - row, or kNone.
 int32_t EncodeRow(int32_t row) { return -2 - row; }
 int32_t DecodeRow(int32_t code) { return -2 - code; }
-
-// Runs body(t) for t in [0, n), t = 0 on the calling thread; rethrows the first exception.
-template <typename Body>
-void RunThreads(int n, const Body& body) {
-  if (n <= 1) {
-    body(0);
-    return;
-  }
-  std::exception_ptr error;
-  std::mutex mutex;
-  auto guarded = [&](int t) {
-    try {
-      body(t);
-    } catch (...) {
-      std::lock_guard<std::mutex> lock(mutex);
-      if (!error) error = std::current_exception();
-    }
-  };
-  std::vector<std::thread> workers;
-  workers.reserve(n - 1);
-  for (int t = 1; t < n; ++t) workers.emplace_back(guarded, t);
-  guarded(0);
-  for (std::thread& worker : workers) worker.join();
-  if (error) std::rethrow_exception(error);
-}
 
 struct Limits {
   int32_t rows;     // largest vertical distance worth keeping

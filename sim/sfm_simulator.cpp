@@ -14,6 +14,8 @@
 #include <opencv2/core.hpp>
 #include <opencv2/features2d.hpp>
 
+#include "render/parallel.h"
+
 namespace scanmerge::sim {
 namespace {
 
@@ -49,18 +51,6 @@ struct PairMatches {
   std::vector<Match> matches;
   size_t num_candidates = 0;  // passed ratio and mutual tests
 };
-
-template <typename Fn>
-void ParallelFor(size_t n, int threads, Fn fn) {
-  std::atomic<size_t> next{0};
-  auto worker = [&] {
-    for (size_t i = next++; i < n; i = next++) fn(i);
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
-  worker();
-  for (auto& thread : pool) thread.join();
-}
 
 // Projects a world point; false when behind the camera.
 bool Project(const CapturedView& view, const Eigen::Vector3d& world, Eigen::Vector2d* xy,
@@ -331,7 +321,7 @@ SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
 
   // 1. Pairs: the share of A's feature points that B sees unoccluded, averaged both ways.
   std::vector<std::vector<float>> visible(n, std::vector<float>(n, 0.0f));
-  ParallelFor(static_cast<size_t>(n), options.threads, [&](size_t ia) {
+  render::ParallelFor(static_cast<size_t>(n), options.threads, [&](size_t ia) {
     const ImageData& a = images[ia];
     std::vector<const Feature*> samples;
     const size_t stride = std::max<size_t>(1, a.features.size() / kOverlapSamples);
@@ -380,7 +370,7 @@ SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
 
   // 2. Guided matching with ratio and mutual tests, then the epipolar verification.
   std::vector<PairMatches> pair_matches(pairs.size());
-  ParallelFor(pairs.size(), options.threads, [&](size_t p) {
+  render::ParallelFor(pairs.size(), options.threads, [&](size_t p) {
     const ImageData& a = images[pairs[p].first];
     const ImageData& b = images[pairs[p].second];
     const Eigen::Matrix3d f_ba = FundamentalMatrix(a.view, b.view);  // x_b^T F x_a = 0
