@@ -18,9 +18,9 @@
 #endif
 #if defined(__SSE2__)
 #include <emmintrin.h>
+#endif
 
 #include "render/parallel.h"
-#endif
 
 namespace scanmerge::render {
 
