@@ -8,13 +8,13 @@
 
 namespace scanmerge::geom {
 
-BinaryReader::BinaryReader(const std::string& path, uint64_t start)
-    : path_(path), buffer_(1 << 20) {
+BinaryReader::BinaryReader(const std::string& path, uint64_t start) : path_(path) {
   file_ = std::fopen(path.c_str(), "rb");
   if (file_ == nullptr) throw Error(path, "", std::string("cannot open: ") + std::strerror(errno));
   std::error_code ec;
   file_size_ = std::filesystem::file_size(path, ec);
   if (ec) throw Error(path, "", "cannot read the file size: " + ec.message());
+  buffer_.resize(static_cast<size_t>(std::min<uint64_t>(1 << 20, file_size_ + 1)));
   if (start > file_size_) throw Error::AtByte(path, file_size_, "file ends before its data starts");
   if (start > 0 && std::fseek(file_, static_cast<long>(start), SEEK_SET) != 0) {
     throw Error::AtByte(path, start, "cannot seek");

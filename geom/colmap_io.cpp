@@ -564,10 +564,11 @@ void ReadCamerasBinary(const std::string& path, Reconstruction* model) {
     camera.camera_id = reader.Get<uint32_t>("CAMERA_ID");
     const int32_t model_id = reader.Get<int32_t>("MODEL_ID");
     if (!ModelFromId(model_id, &camera.model)) {
-      const int unsupported = model_id - kFirstUnsupportedModelId;
+      const int64_t unsupported =
+          int64_t{model_id} - kFirstUnsupportedModelId;  // no overflow at INT_MIN
       throw Error::AtByte(
           path, at + 4,
-          unsupported >= 0 && unsupported < static_cast<int>(kUnsupportedModels.size())
+          unsupported >= 0 && unsupported < static_cast<int64_t>(kUnsupportedModels.size())
               ? UnsupportedModel(kUnsupportedModels[unsupported])
               : "unknown camera model id " + std::to_string(model_id));
     }

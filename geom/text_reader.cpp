@@ -1,9 +1,11 @@
 #include "geom/text_reader.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
 #include <limits>
 
 #include "geom/error.h"
@@ -28,9 +30,14 @@ bool ParseWith(std::string_view token, T* value) {
 
 }  // namespace
 
-TextReader::TextReader(const std::string& path) : path_(path), buffer_(kChunk) {
+TextReader::TextReader(const std::string& path) : path_(path) {
   file_ = std::fopen(path.c_str(), "rb");
   if (file_ == nullptr) throw Error(path, "", std::string("cannot open: ") + std::strerror(errno));
+  // A small file gets a small buffer: zeroing 1 MB of fresh pages per open dominated runs over many
+  // small files. The buffer still grows for long lines.
+  std::error_code ec;
+  const uintmax_t size = std::filesystem::file_size(path, ec);
+  buffer_.resize(ec ? kChunk : static_cast<size_t>(std::min<uintmax_t>(kChunk, size + 1)));
 }
 
 TextReader::~TextReader() {
