@@ -280,13 +280,6 @@ class ObjParser {
   bool any_material_ = false;
 };
 
-template <typename T>
-void AppendNumber(std::string* out, T value) {
-  char buffer[64];
-  const auto [end, ec] = std::to_chars(buffer, buffer + sizeof(buffer), value);
-  out->append(buffer, end);
-}
-
 }  // namespace
 
 Mesh ReadObj(const std::string& path) { return ObjParser(path).Parse(); }

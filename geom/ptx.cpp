@@ -31,13 +31,6 @@ std::string Quoted(std::string_view token) {
   return quoted;
 }
 
-template <typename T>
-void AppendNumber(std::string* out, T value) {
-  char buffer[64];
-  const auto [end, ec] = std::to_chars(buffer, buffer + sizeof(buffer), value);
-  out->append(buffer, end);
-}
-
 }  // namespace
 
 PtxReader::PtxReader(const std::string& path)

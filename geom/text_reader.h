@@ -2,6 +2,7 @@
 // and knows the line number, so every parse error names the file and the line.
 #pragma once
 
+#include <charconv>
 #include <cstdint>
 #include <cstdio>
 #include <string>
@@ -55,5 +56,14 @@ bool ParseNumber(std::string_view token, int64_t* value);
 bool ParseNumber(std::string_view token, uint64_t* value);
 bool ParseNumber(std::string_view token, int32_t* value);
 bool ParseNumber(std::string_view token, uint32_t* value);
+
+// Appends the shortest text that reads back (ParseNumber) to exactly `value`: the writers' half of
+// the text formats.
+template <typename T>
+void AppendNumber(std::string* out, T value) {
+  char buffer[64];
+  const auto [end, ec] = std::to_chars(buffer, buffer + sizeof(buffer), value);
+  out->append(buffer, end);
+}
 
 }  // namespace scanmerge::geom
