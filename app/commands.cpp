@@ -1,6 +1,8 @@
 #include "app/commands.h"
 
+#include <map>
 #include <stdexcept>
+#include <string>
 
 namespace scanmerge::app {
 
@@ -15,10 +17,24 @@ int CommandRegistry::Run() const {
   throw std::logic_error("no subcommand was parsed");
 }
 
+namespace {
+
+std::map<std::string, RegisterFunction>& Groups() {
+  static std::map<std::string, RegisterFunction> groups;  // built before main, read in main
+  return groups;
+}
+
+}  // namespace
+
+CommandGroup::CommandGroup(const char* key, RegisterFunction function) {
+  if (!Groups().emplace(key, function).second) {
+    throw std::logic_error(std::string("two command groups named ") + key);
+  }
+}
+
 void RegisterCommands(CLI::App& app, CommandRegistry* registry) {
-  RegisterInfoCommand(app, registry);
-  RegisterSimCommands(app, registry);
-  RegisterStageCommands(app, registry);
+  for (const auto& [key, function] : Groups()) function(app, registry);
+  RegisterPendingStages(app, registry);
 }
 
 }  // namespace scanmerge::app

@@ -17,11 +17,19 @@ class CommandRegistry {
   std::vector<std::pair<CLI::App*, std::function<int()>>> commands_;
 };
 
-void RegisterCommands(CLI::App& app, CommandRegistry* registry);
+using RegisterFunction = void (*)(CLI::App& app, CommandRegistry* registry);
 
-// One file per command group.
-void RegisterInfoCommand(CLI::App& app, CommandRegistry* registry);
-void RegisterSimCommands(CLI::App& app, CommandRegistry* registry);
-void RegisterStageCommands(CLI::App& app, CommandRegistry* registry);
+// One file per command group; each registers itself at static initialization, so a new stage
+// needs no edit elsewhere:
+//   static const CommandGroup kGroup("30-synth", RegisterSynthCommand);
+// Groups register in the order of their keys, which is the order `--help` lists them.
+struct CommandGroup {
+  CommandGroup(const char* key, RegisterFunction function);
+};
+
+// Registers every group, then a "not implemented yet" command for each pipeline stage that no group
+// registered.
+void RegisterCommands(CLI::App& app, CommandRegistry* registry);
+void RegisterPendingStages(CLI::App& app, CommandRegistry* registry);  // stage_commands.cpp
 
 }  // namespace scanmerge::app

@@ -160,8 +160,6 @@ void PrintInfo(const std::string& path) {
   }
 }
 
-}  // namespace
-
 void RegisterInfoCommand(CLI::App& app, CommandRegistry* registry) {
   auto path = std::make_shared<std::string>();
   CLI::App* command =
@@ -172,5 +170,9 @@ void RegisterInfoCommand(CLI::App& app, CommandRegistry* registry) {
     return 0;
   });
 }
+
+}  // namespace
+
+const CommandGroup kInfoCommand("00-info", RegisterInfoCommand);
 
 }  // namespace scanmerge::app

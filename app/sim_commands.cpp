@@ -91,8 +91,6 @@ void PrintSummary(const sim::WorldSummary& s, const fs::path& workspace) {
       s.num_gt_points);
 }
 
-}  // namespace
-
 void RegisterSimCommands(CLI::App& app, CommandRegistry* registry) {
   auto sim_args = std::make_shared<SimArgs>();
   CLI::App* sim =
@@ -170,5 +168,9 @@ void RegisterSimCommands(CLI::App& app, CommandRegistry* registry) {
     return 0;
   });
 }
+
+}  // namespace
+
+const CommandGroup kSimCommands("10-sim", RegisterSimCommands);
 
 }  // namespace scanmerge::app

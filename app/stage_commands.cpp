@@ -1,5 +1,5 @@
-// The pipeline stages of DESIGN.md. A stage that is not built yet says so and exits 2: it never
-// fakes a result.
+// The pipeline stages of DESIGN.md that no command group registers yet: each says so and exits 2,
+// it never fakes a result.
 #include <cstdio>
 #include <string>
 
@@ -27,13 +27,16 @@ constexpr PendingStage kPendingStages[] = {
 
 }  // namespace
 
-void RegisterStageCommands(CLI::App& app, CommandRegistry* registry) {
+void RegisterPendingStages(CLI::App& app, CommandRegistry* registry) {
   for (const PendingStage& stage : kPendingStages) {
+    const std::string name = stage.name;
+    if (!app.get_subcommands([&](const CLI::App* c) { return c->get_name() == name; }).empty()) {
+      continue;  // built
+    }
     CLI::App* command =
         app.add_subcommand(stage.name, std::string(stage.description) + " (not implemented yet)");
     command->allow_extras();
     command->fallthrough(false);  // keep its arguments: it reports itself, whatever they are
-    const std::string name = stage.name;
     registry->Add(command, [name] {
       std::fprintf(stderr, "scanmerge %s: not implemented yet\n", name.c_str());
       return 2;

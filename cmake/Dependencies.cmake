@@ -12,6 +12,10 @@ find_package(OpenImageIO REQUIRED)  # needs Debian's openimageio-tools (its conf
 find_package(TinyGLTF REQUIRED)
 find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc features2d calib3d)
 find_package(Ceres REQUIRED)
+# The visibility mesher: CGAL's 3D Delaunay triangulation (header-only, with GMP/MPFR) and Boost's
+# max-flow for the inside/outside labelling.
+find_package(CGAL REQUIRED)
+find_package(Boost 1.74 REQUIRED COMPONENTS graph)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OSMESA REQUIRED IMPORTED_TARGET osmesa)
 pkg_check_modules(EGL REQUIRED IMPORTED_TARGET egl)
