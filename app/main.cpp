@@ -12,6 +12,7 @@
 
 #include "app/commands.h"
 #include "geom/error.h"
+#include "render/parallel.h"
 
 int main(int argc, char** argv) {
   // Stages allocate and free image-sized buffers in loops; on VMs where a fresh page costs ~10 us
@@ -26,6 +27,10 @@ int main(int argc, char** argv) {
   std::string log_level = "info";
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error or off")
       ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}));
+  int threads = 0;
+  app.add_option("--threads", threads,
+                 "threads for every stage (0: all; outputs do not depend on it)")
+      ->check(CLI::NonNegativeNumber);
 
   scanmerge::app::CommandRegistry registry;
   scanmerge::app::RegisterCommands(app, &registry);
@@ -40,6 +45,7 @@ int main(int argc, char** argv) {
   spdlog::set_default_logger(logger);
   spdlog::set_pattern("[%H:%M:%S.%e] [%^%l%$] %v");
   spdlog::set_level(spdlog::level::from_str(log_level));
+  scanmerge::render::SetDefaultThreads(threads);
 
   try {
     return registry.Run();

@@ -188,9 +188,7 @@ HoleFillSummary FillHoles(const HoleFillOptions& options, SplatOutput* output) {
       static_cast<int32_t>(std::min<double>(std::floor(radius), height)),
       static_cast<int64_t>(std::min(std::floor(radius * radius), diagonal_squared))};
 
-  const int threads = options.threads > 0
-                          ? options.threads
-                          : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  const int threads = ResolveThreads(options.threads);
   const int column_threads = std::min(threads, width);
   RunThreads(column_threads, [&](int t) {
     const int x0 = static_cast<int>(static_cast<int64_t>(width) * t / column_threads);

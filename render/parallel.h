@@ -3,14 +3,39 @@
 // stopped.
 #pragma once
 
+#include <algorithm>
 #include <atomic>
 #include <cstddef>
+#include <cstdlib>
 #include <exception>
 #include <mutex>
 #include <thread>
 #include <vector>
 
 namespace scanmerge::render {
+
+namespace internal {
+inline std::atomic<int>& DefaultThreadCount() {
+  static std::atomic<int> count{0};  // 0: not set
+  return count;
+}
+}  // namespace internal
+
+// The thread count every `threads = 0` option means: what SetDefaultThreads set (the CLI's
+// --threads), else $SCANMERGE_THREADS, else every hardware thread. Outputs never depend on it;
+// the determinism tests run the pipeline at 1 and 2 threads to show that.
+inline void SetDefaultThreads(int threads) {
+  internal::DefaultThreadCount() = std::max(0, threads);
+}
+inline int ResolveThreads(int requested) {
+  if (requested > 0) return requested;
+  if (const int set = internal::DefaultThreadCount(); set > 0) return set;
+  if (const char* env = std::getenv("SCANMERGE_THREADS")) {
+    const int n = std::atoi(env);
+    if (n > 0) return n;
+  }
+  return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+}
 
 // Runs body(t) for t in [0, n): t = 0 on the calling thread.
 template <typename Body>

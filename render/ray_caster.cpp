@@ -12,6 +12,8 @@
 
 #include <embree3/rtcore.h>
 
+#include "render/parallel.h"
+
 namespace scanmerge::render {
 namespace {
 
@@ -159,9 +161,7 @@ struct RayCaster::Impl {
 
 RayCaster::RayCaster(const RayCasterOptions& options) : impl_(std::make_unique<Impl>()) {
   options.Check();
-  threads_ = options.threads > 0
-                 ? options.threads
-                 : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  threads_ = ResolveThreads(options.threads);
   impl_->device = rtcNewDevice(nullptr);
   if (impl_->device == nullptr) {
     throw std::runtime_error("Embree: cannot create a device (error code " +

@@ -232,8 +232,7 @@ struct SfmSimulator::Impl {
 SfmSimulator::SfmSimulator(const SfmSimulatorOptions& options) : impl_(std::make_unique<Impl>()) {
   options.Check();
   impl_->options = options;
-  if (impl_->options.threads == 0)
-    impl_->options.threads = std::max(1u, std::thread::hardware_concurrency());
+  impl_->options.threads = render::ResolveThreads(options.threads);
   impl_->sift = cv::SIFT::create(options.max_features, 3, options.contrast_threshold);
 }
 
