@@ -2,6 +2,7 @@
 # Entry point for a fresh Debian 12 machine: set up, build, then run the demo or the tests.
 #   ./scanmerge.sh demo [WORKSPACE]   set up, build, run the main job on the built-in synthetic scene
 #   ./scanmerge.sh test [--slow]      set up, build, run the test suite through CTest (--slow adds the slower set)
+#   ./scanmerge.sh test --sanitize    the default suite built with ASan + UBSan (in build-asan/)
 #   ./scanmerge.sh build              set up and build only (build/ in Release)
 # Environment: BUILD_DIR (default build), BUILD_TYPE (default Release), CMAKE_ARGS (extra -D options).
 set -euo pipefail
@@ -30,6 +31,15 @@ case "$cmd" in
     if [[ "${1:-}" == "--slow" ]]; then
       labels=()
       build "$root/scripts/packages-slow.txt"
+    elif [[ "${1:-}" == "--sanitize" ]]; then
+      build_dir="${BUILD_DIR:-$root/build-asan}"
+      build_type=RelWithDebInfo
+      CMAKE_ARGS="${CMAKE_ARGS:-} -DSCANMERGE_SANITIZE=ON"
+      # Leaks inside the GL drivers and OpenCV's global pools are theirs, listed in the file.
+      export LSAN_OPTIONS="suppressions=$root/scripts/lsan.supp:print_suppressions=0"
+      export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:strict_string_checks=1"
+      export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+      build
     else
       build
     fi
@@ -40,7 +50,7 @@ case "$cmd" in
     "$build_dir/app/scanmerge" demo --workspace "${1:-$root/ws/demo}"
     ;;
   *)
-    sed -n '2,7p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
+    sed -n '2,8p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
     exit 2
     ;;
 esac
