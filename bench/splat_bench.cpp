@@ -2,6 +2,8 @@
 // origin, in scan order (rings of elevation, each swept in azimuth), into six 3840 x 3840 faces.
 //   BM_CpuSplat20M/threads   Mpts/s (items_per_second) of a whole frame: Begin, Add, Finish
 //   BM_FirstFrame20M         one frame into freshly allocated images
+//   BM_GlSplat20M/ctx    the same frame through the GL splatter, OSMesa (0) or EGL (1); the label
+//                        names the renderer (llvmpipe here: GL on the CPU)
 //   BM_NaiveZBuffer20M       the same points through SplatProjection::Project into a plain 64-bit
 //                            z-buffer, one thread: the baseline the splatter is measured against
 //   BM_FullCube40M           6 faces with RGB, depth, index and hole filling, seconds per cube
@@ -20,7 +22,9 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <numbers>
+#include <stdexcept>
 #include <utility>
 #include <vector>
 
@@ -29,6 +33,7 @@
 
 #include "render/cpu_splatter.h"
 #include "render/cube_map.h"
+#include "render/gl_splatter.h"
 #include "render/hole_fill.h"
 #include "render/splat.h"
 
@@ -134,6 +139,40 @@ void BM_CpuSplat20M(benchmark::State& state) {
   ReportMemory(state, static_cast<int64_t>(scan.points.size()));
 }
 BENCHMARK(BM_CpuSplat20M)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_GlSplat20M(benchmark::State& state) {
+  const GlContext context = state.range(0) == 0 ? GlContext::kOsMesa : GlContext::kEgl;
+  std::unique_ptr<GlSplatter> splatter;
+  try {
+    splatter = std::make_unique<GlSplatter>(context);
+  } catch (const std::runtime_error& error) {
+    state.SkipWithError(error.what());
+    return;
+  }
+  const Scan& scan = SphereScan(20'000'000);
+  const std::vector<SplatView> views = CubeMapViews(kFaceSize);
+  std::vector<SplatOutput>& outputs = Outputs();
+  // Warm-up with one point: the framebuffers are allocated and first touched outside the timing.
+  splatter->Render(std::span(scan.points).first(1), std::span(scan.colors).first(1), views,
+                   &outputs);
+  SplatSummary summary;
+  const double cpu = ProcessCpuSeconds();
+  for (auto _ : state) {
+    summary = splatter->Render(scan.points, scan.colors, views, &outputs);
+    benchmark::DoNotOptimize(outputs.data());
+  }
+  state.counters["process_cpu_ms"] = 1e3 * (ProcessCpuSeconds() - cpu) / state.iterations();
+  state.SetItemsProcessed(state.iterations() * static_cast<int64_t>(scan.points.size()));
+  state.counters["covered"] = static_cast<double>(summary.covered);
+  state.SetLabel(splatter->renderer());
+  ReportMemory(state, static_cast<int64_t>(scan.points.size()));
+}
+BENCHMARK(BM_GlSplat20M)
+    ->Arg(0)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->Iterations(1);
 
 void BM_FirstFrame20M(benchmark::State& state) {
   const Scan& scan = SphereScan(20'000'000);

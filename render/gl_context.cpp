@@ -116,8 +116,8 @@ std::vector<EglCandidate> EglCandidates() {
     auto query_string = reinterpret_cast<PFNEGLQUERYDEVICESTRINGEXTPROC>(
         eglGetProcAddress("eglQueryDeviceStringEXT"));
     EGLint count = 0;
-    if (query_devices != nullptr && query_string != nullptr &&
-        query_devices(0, nullptr, &count) && count > 0) {
+    if (query_devices != nullptr && query_string != nullptr && query_devices(0, nullptr, &count) &&
+        count > 0) {
       std::vector<EGLDeviceEXT> devices(count);
       if (query_devices(count, devices.data(), &count)) {
         for (EGLint i = 0; i < count; ++i) {

@@ -17,7 +17,10 @@
 // one, so that ties go to the lower index for any order of Add calls. A fragment-shader atomic
 // counter counts the landing points (SplatSummary::landed).
 //
-// Points are uploaded in chunks of up to 2^20, so Add takes spans of any size. GL memory holds
+// Points are uploaded in chunks of up to 2^20, so Add takes spans of any size; a tile gets only the
+// blocks of 256 points whose bounding box meets its frustum (with a slack far above float
+// rounding, so no landing point is culled): in scan order a block falls in one or two cube faces,
+// which saves most of the vertex work, the CPU's under llvmpipe. GL memory holds
 // 13 bytes per pixel of every view for the frame. The driver picks its own threads (llvmpipe:
 // LP_NUM_THREADS); SplatOptions::threads sets only those of the read-back conversion.
 #pragma once
