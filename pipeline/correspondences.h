@@ -1,0 +1,105 @@
+// What `scanmerge match` and `scanmerge register` hand on (docs/workspace.md): the 2D-2D matches
+// of each synthetic view against captured images with the 3D-3D correspondences lifted from them
+// (matches/<scan>.json), and the coarse similarity of each scan (coarse/<scan>.json and
+// coarse/summary.json). The readers check everything and name the file and the key.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "geom/rigid3.h"
+
+namespace scanmerge::pipeline {
+
+// One synthetic view matched against one captured image.
+struct ViewImagePair {
+  std::string view;   // "face_px", "aerial_0", ...
+  std::string image;  // the captured image's name in the SfM model
+  int64_t image_id = -1;
+  int keypoints_synthetic = 0;  // SIFT keypoints kept in the view (after the edge and mask filters)
+  int keypoints_captured = 0;   // SIFT keypoints in the captured image
+  int raw = 0;                  // after the ratio test and the mutual check
+  int verified = 0;             // after geometric verification
+  int kept = 0;                 // lifted to a 3D-3D correspondence
+};
+
+enum class CorrespondenceKind { kGround, kAerial };
+enum class SfmPointSource { kTrack, kMesh };
+
+const char* CorrespondenceKindName(CorrespondenceKind kind);
+const char* SfmPointSourceName(SfmPointSource source);
+
+// A laser point and the SfM point seen at the same image feature.
+struct Correspondence {
+  CorrespondenceKind kind = CorrespondenceKind::kGround;
+  std::string view;
+  int64_t image_id = -1;
+  Eigen::Vector2d xy_synthetic = Eigen::Vector2d::Zero();  // pixels, centre of top-left = 0.5
+  Eigen::Vector2d xy_captured = Eigen::Vector2d::Zero();
+  int64_t laser_index = -1;  // index in the scan file's point order
+  Eigen::Vector3d point_in_scan = Eigen::Vector3d::Zero();
+  Eigen::Vector3d point_in_sfm = Eigen::Vector3d::Zero();
+  SfmPointSource source = SfmPointSource::kTrack;
+  int64_t point3D_id = -1;  // the SfM track point (source kTrack), else -1
+  double range = 0.0;       // metres from the scan origin
+};
+
+struct ScanMatches {
+  std::string scan;
+  std::vector<ViewImagePair> pairs;
+  std::vector<Correspondence> correspondences;
+};
+
+// matches/<scan>.json. Write throws scanmerge::Error for a non-finite number (nothing written).
+void WriteScanMatches(const std::filesystem::path& path, const ScanMatches& matches);
+// Throws scanmerge::Error naming the file and the key (for example
+// "correspondences[12].point_in_sfm[2]") for anything missing, mistyped, non-finite or
+// inconsistent (a negative count, a laser index < 0, a track source without a point3D_id).
+ScanMatches ReadScanMatches(const std::filesystem::path& path);
+
+enum class CoarseStatus { kRegistered, kLeftOut };
+
+const char* CoarseStatusName(CoarseStatus status);
+
+struct ResidualStats {
+  double rms = 0.0;
+  double median = 0.0;
+  double max = 0.0;
+};
+
+// The coarse registration of one scan. A left-out scan has a reason, and its transform and
+// residuals are whatever the best hypothesis gave (identity when there was none).
+struct CoarseRegistration {
+  std::string scan;
+  CoarseStatus status = CoarseStatus::kLeftOut;
+  std::string reason;  // why left out; empty when registered
+  geom::Sim3 sfm_from_scan;
+  int correspondences = 0;          // how many the matches offered
+  std::vector<int> inliers_ground;  // indices into ScanMatches::correspondences
+  std::vector<int> inliers_aerial;  // same
+  ResidualStats residuals;          // metres in the SfM frame, over the inliers
+};
+
+// coarse/<scan>.json.
+void WriteCoarseRegistration(const std::filesystem::path& path, const CoarseRegistration& coarse);
+// Checks every key; inlier indices must lie in [0, correspondences) and appear once.
+CoarseRegistration ReadCoarseRegistration(const std::filesystem::path& path);
+
+struct CoarseSummaryEntry {
+  std::string scan;
+  CoarseStatus status = CoarseStatus::kLeftOut;
+  std::string reason;
+  int inliers = 0;
+};
+
+// coarse/summary.json: {"format": "scanmerge-coarse-summary-1", "scans": [{"scan", "status",
+// "reason", "inliers"}]}.
+void WriteCoarseSummary(const std::filesystem::path& path,
+                        const std::vector<CoarseSummaryEntry>& entries);
+std::vector<CoarseSummaryEntry> ReadCoarseSummary(const std::filesystem::path& path);
+
+}  // namespace scanmerge::pipeline

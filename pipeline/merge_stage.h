@@ -1,0 +1,115 @@
+// `scanmerge merge`: the fine merging of Sec. III-C. It reads the SfM model (sparse/), the coarse
+// registration of every scan (coarse/<scan>.json) and the correspondences it kept as inliers
+// (matches/<scan>.json), and refines cameras, points, the one scale shared by all scans and each
+// scan's rotation and translation by the generalized bundle adjustment (optimize/generalized_ba.h).
+// It writes merged/ (docs/workspace.md): the refined model (binary and text), scans.json with each
+// scan's sfm_from_scan and the SfM's metric scale, and report.json with the solver's summary.
+//
+// The baselines of the paper's Table comparison are computed from the same inputs: the coarse
+// registration alone; the SfM points registered to each scan by similarity ICP (Knapitsch et al.);
+// each scan aligned to the SfM points by point-to-plane ICP, then the cameras and points refined
+// with the scans held (Schöps et al.).
+//
+// The shared scale starts at the inlier-weighted geometric mean of the coarse scales, and each
+// scan's rotation and translation at the rigid least-squares fit of its inliers under that scale,
+// so that no scan starts off by its scale difference times its extent.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "geom/reconstruction.h"
+#include "geom/rigid3.h"
+#include "optimize/generalized_ba.h"
+#include "optimize/icp.h"
+#include "pipeline/correspondences.h"
+#include "pipeline/stage.h"
+#include "pipeline/workspace.h"
+
+namespace scanmerge::pipeline {
+
+struct MergeOptions {
+  // omega (< 0: by Eq. cost), the cost ratio, Huber's delta, sigmas and the Ceres settings.
+  optimize::GeneralizedBaOptions solver;
+  // The ICP baselines; distances in metres in the scan frame.
+  optimize::IcpOptions icp;
+  int normal_neighbors = 12;  // point-to-plane: neighbours per scan normal
+
+  // Throws scanmerge::Error (naming the option) when solver.Check() or icp.Check() fails or
+  // normal_neighbors < 3.
+  void Check() const;
+  // Everything that changes the output, for the manifest.
+  nlohmann::json ToJson() const;
+};
+
+struct MergedScan {
+  std::string name;
+  geom::Sim3 sfm_from_scan;  // x_sfm = s R x_scan + t
+  int ground = 0;            // inlier correspondences used, by kind
+  int aerial = 0;
+  // RMS of the space residuals over the track correspondences, metres in the scan frame, before
+  // and after (equal for the coarse baseline).
+  double space_rms_before = 0.0;
+  double space_rms_after = 0.0;
+};
+
+struct LeftOutScan {
+  std::string name;
+  std::string reason;
+};
+
+struct MergeResult {
+  geom::Reconstruction reconstruction;  // refined (the SfM's own frame)
+  std::vector<MergedScan> scans;        // registered scans, in name order
+  std::vector<LeftOutScan> left_out;    // with register's reason
+  // SfM units per metre: the shared s (baselines without one: the inlier-weighted geometric mean
+  // of the per-scan scales).
+  double scale = 1.0;
+  // The SfM frame rescaled to metres about its origin: Sim3(1 / scale, I, 0).
+  geom::Sim3 metric_from_sfm;
+  optimize::GeneralizedBaSummary summary;  // default (zero iterations) for coarse and Knapitsch
+};
+
+// What the merge reads, loaded and checked once (the eval's omega sweep solves it many times).
+struct MergeInputs {
+  std::filesystem::path workspace;
+  geom::Reconstruction model;
+  struct Scan {
+    std::string name;
+    CoarseRegistration coarse;
+    ScanMatches matches;  // empty for left-out scans
+    std::filesystem::path points_path;
+  };
+  std::vector<Scan> scans;  // every scan of scans/, in name order
+};
+
+// Reads sparse/, scans/ (names only), coarse/ and matches/. Throws scanmerge::Error naming the file
+// and key for a missing or malformed file, a coarse file naming an unknown scan (or another scan
+// than its file name), a matches file that disagrees with its coarse file, a correspondence naming
+// an image or point3D the model lacks, and when no scan is registered.
+MergeInputs LoadMergeInputs(const Workspace& workspace);
+
+// The fine merge; writes nothing and prints nothing unless options.solver.show_progress.
+MergeResult ComputeMerge(const MergeInputs& inputs, const MergeOptions& options);
+MergeResult ComputeMerge(const Workspace& workspace, const MergeOptions& options);
+
+enum class MergeBaseline { kCoarse, kSimilarityIcp, kPointToPlaneIcp };
+const char* ToString(MergeBaseline baseline);
+
+// The baselines on the same inputs (the ICP ones load the scans' points).
+MergeResult ComputeBaseline(const MergeInputs& inputs, MergeBaseline baseline,
+                            const MergeOptions& options);
+MergeResult ComputeBaseline(const Workspace& workspace, MergeBaseline baseline,
+                            const MergeOptions& options);
+
+// merged/scans.json and merged/report.json as written by the stage.
+nlohmann::json MergedScansToJson(const MergeResult& result);
+nlohmann::json MergeReportToJson(const MergeResult& result, const MergeOptions& options);
+
+// The stage: ComputeMerge, then merged/ through RunStage (skipped when up to date unless `force`).
+StageOutcome RunMergeStage(const Workspace& workspace, const MergeOptions& options, bool force,
+                           MergeResult* result = nullptr);
+
+}  // namespace scanmerge::pipeline
