@@ -155,8 +155,8 @@ struct GltfSceneBuilder::Impl {
     for (size_t i = 0; i < positions.size(); ++i) {
       std::memcpy(&packed[3 * i], positions[i].data(), 3 * sizeof(float));
     }
-    const int view = AddView(packed.data(), packed.size() * sizeof(float),
-                             TINYGLTF_TARGET_ARRAY_BUFFER);
+    const int view =
+        AddView(packed.data(), packed.size() * sizeof(float), TINYGLTF_TARGET_ARRAY_BUFFER);
     const int accessor = AddAccessor(view, TINYGLTF_COMPONENT_TYPE_FLOAT, positions.size(),
                                      TINYGLTF_TYPE_VEC3, false);
     model.accessors[accessor].minValues = {lo.x(), lo.y(), lo.z()};
@@ -301,9 +301,8 @@ int GltfSceneBuilder::AddMesh(const GltfNodeInfo& info, const geom::Mesh& mesh,
     }
     const int view = impl_->AddView(normals.data(), normals.size() * sizeof(float),
                                     TINYGLTF_TARGET_ARRAY_BUFFER);
-    primitive.attributes["NORMAL"] = impl_->AddAccessor(view, TINYGLTF_COMPONENT_TYPE_FLOAT,
-                                                        mesh.normals.size(), TINYGLTF_TYPE_VEC3,
-                                                        false);
+    primitive.attributes["NORMAL"] = impl_->AddAccessor(
+        view, TINYGLTF_COMPONENT_TYPE_FLOAT, mesh.normals.size(), TINYGLTF_TYPE_VEC3, false);
   }
   if (!mesh.colors.empty()) primitive.attributes["COLOR_0"] = impl_->AddColors(mesh.colors);
   std::vector<uint32_t> indices;
@@ -313,8 +312,8 @@ int GltfSceneBuilder::AddMesh(const GltfNodeInfo& info, const geom::Mesh& mesh,
   }
   const int view = impl_->AddView(indices.data(), indices.size() * sizeof(uint32_t),
                                   TINYGLTF_TARGET_ELEMENT_ARRAY_BUFFER);
-  primitive.indices = impl_->AddAccessor(view, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT,
-                                         indices.size(), TINYGLTF_TYPE_SCALAR, false);
+  primitive.indices = impl_->AddAccessor(view, TINYGLTF_COMPONENT_TYPE_UNSIGNED_INT, indices.size(),
+                                         TINYGLTF_TYPE_SCALAR, false);
   const geom::Rgb8 base = mesh.colors.empty() ? color : geom::Rgb8{255, 255, 255};
   primitive.material = impl_->Material(base, /*unlit=*/false, /*double_sided=*/true);
   tinygltf::Node node;
@@ -390,8 +389,8 @@ int GltfSceneBuilder::AddMarkers(const GltfNodeInfo& info, std::span<const GltfM
   }
   // One octahedron, outward-facing triangles, shared by every marker node.
   const float r = static_cast<float>(size / 2.0);
-  const std::vector<Eigen::Vector3f> vertices = {{r, 0, 0}, {-r, 0, 0}, {0, r, 0},
-                                                 {0, -r, 0}, {0, 0, r}, {0, 0, -r}};
+  const std::vector<Eigen::Vector3f> vertices = {{r, 0, 0},  {-r, 0, 0}, {0, r, 0},
+                                                 {0, -r, 0}, {0, 0, r},  {0, 0, -r}};
   const std::vector<uint16_t> indices = {0, 2, 4, 2, 1, 4, 1, 3, 4, 3, 0, 4,
                                          2, 0, 5, 1, 2, 5, 3, 1, 5, 0, 3, 5};
   tinygltf::Primitive primitive;

@@ -22,11 +22,16 @@
 // vertex attribute element stays 4-byte aligned as the validator requires).
 //
 // Metadata. Every node and the scene take `extras`, given as the text of a JSON object.
+//
+// tinygltf's implementation is compiled into this library without its image codecs; code that
+// reads a GLB back through <tiny_gltf.h> (the tests) defines TINYGLTF_NO_STB_IMAGE,
+// TINYGLTF_NO_STB_IMAGE_WRITE and TINYGLTF_NO_EXTERNAL_IMAGE before including it.
 #pragma once
 
 #include <memory>
 #include <span>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -53,6 +58,8 @@ struct GltfSceneOptions {
 // returned by an earlier Add*, or kWorld) and metadata.
 struct GltfNodeInfo {
   static constexpr int kWorld = -1;
+  GltfNodeInfo(std::string node_name, int parent_node = kWorld, std::string extras = "")
+      : name(std::move(node_name)), parent(parent_node), extras_json(std::move(extras)) {}
   std::string name;
   int parent = kWorld;
   // Text of a JSON object for the node's `extras`; empty for none. Throws std::invalid_argument in

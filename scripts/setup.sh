@@ -10,8 +10,18 @@ for pkg in "${wanted[@]}"; do
   status="$(dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null || true)"
   [[ "$status" == "install ok installed" ]] || missing+=("$pkg")
 done
+# The slower set's glTF validator is an npm package: installed when npm can reach a registry, else
+# its test skips and says so.
+want_validator=0
+for list in "$@"; do [[ "$list" == *packages-slow.txt ]] && want_validator=1; done
+install_validator() {
+  if ((want_validator)) && command -v npm > /dev/null && ! npm ls -g gltf-validator > /dev/null 2>&1; then
+    npm install -g gltf-validator > /dev/null 2>&1 || echo "setup: npm could not install gltf-validator"
+  fi
+}
 if ((${#missing[@]} == 0)); then
   echo "setup: all ${#wanted[@]} packages present"
+  install_validator
   exit 0
 fi
 echo "setup: installing ${#missing[@]} missing packages: ${missing[*]}"
@@ -20,3 +30,4 @@ sudo=""
 export DEBIAN_FRONTEND=noninteractive
 $sudo apt-get update -q
 $sudo apt-get install -y -q --no-install-recommends "${missing[@]}"
+install_validator
