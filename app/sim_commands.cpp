@@ -3,15 +3,16 @@
 // built).
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
 #include <memory>
 #include <string>
 
 #include <spdlog/spdlog.h>
-#include <nlohmann/json.hpp>
 
 #include "app/commands.h"
 #include "geom/error.h"
+#include "pipeline/mesh_stage.h"
+#include "pipeline/plan_evaluation.h"
+#include "pipeline/plan_stage.h"
 #include "sim/world.h"
 
 namespace scanmerge::app {
@@ -43,28 +44,6 @@ std::vector<int> ParseStationList(const std::string& text) {
       throw Error("", "--stations", "expected station ids like 3,7,12, got \"" + item + "\"");
     }
     start = end + 1;
-  }
-  return ids;
-}
-
-// The first outdoor and the first indoor station of truth/stations.json: a fixed stand-in until
-// `plan` exists.
-std::vector<int> FirstOutdoorAndIndoor(const fs::path& workspace) {
-  const fs::path path = workspace / "truth" / "stations.json";
-  std::ifstream in(path);
-  if (!in) throw Error(path.string(), "", "cannot open (is this a `scanmerge sim` workspace?)");
-  const nlohmann::json stations = nlohmann::json::parse(in, nullptr, false);
-  if (stations.is_discarded() || !stations.is_array())
-    throw Error(path.string(), "", "malformed station list");
-  int outdoor = -1, indoor = -1;
-  for (const auto& s : stations) {
-    const bool is_indoor = s.value("indoor", false);
-    int& slot = is_indoor ? indoor : outdoor;
-    if (slot < 0) slot = s.value("id", -1);
-  }
-  std::vector<int> ids;
-  for (int id : {outdoor, indoor}) {
-    if (id >= 0) ids.push_back(id);
   }
   return ids;
 }
@@ -125,12 +104,19 @@ void RegisterSimCommands(CLI::App& app, CommandRegistry* registry) {
       "scan", "simulate laser scans at ground stations of a synthetic workspace");
   scan->add_option("--workspace", scan_args->workspace, "workspace written by `scanmerge sim`")
       ->required();
-  scan->add_option("--stations", scan_args->stations, "station ids, e.g. 3,7,12")->required();
+  scan->add_option("--stations", scan_args->stations,
+                   "station ids, e.g. 3,7,12 (default: the stations of plan/stations.json)");
   scan->add_option("--step", scan_args->step, "angular step in degrees (default: the scale's)");
   scan->add_option("--assets", scan_args->assets, "assets folder (default: the source tree's)");
   registry->Add(scan, [scan_args] {
     sim::ScanSimulationOptions options;
-    options.stations = ParseStationList(scan_args->stations);
+    options.stations =
+        scan_args->stations.empty()
+            ? pipeline::PlannedWorldStations(pipeline::Workspace(scan_args->workspace))
+            : ParseStationList(scan_args->stations);
+    std::printf("scan at stations");
+    for (int id : options.stations) std::printf(" %d", id);
+    std::printf("\n");
     options.angular_step_deg = scan_args->step;
     sim::SimulateScans(scan_args->workspace, AssetsDir(scan_args->assets), options);
     return 0;
@@ -148,22 +134,25 @@ void RegisterSimCommands(CLI::App& app, CommandRegistry* registry) {
   registry->Add(demo, [demo_args] {
     const fs::path ws = demo_args->workspace;
     const fs::path assets = AssetsDir(demo_args->assets);
-    std::printf("demo 1/2: sim --scale %s\n", demo_args->scale.c_str());
+    std::printf("demo 1/4: sim --scale %s\n", demo_args->scale.c_str());
     sim::WorldOptions options;
     options.scale = demo_args->scale;
     options.assets_dir = assets;
     PrintSummary(sim::SimulateWorkspace(options, ws), ws);
-    // Until `plan` exists the scans stand at a fixed pick, and the demo says so.
+    const pipeline::Workspace workspace(ws);
+    std::printf("demo 2/4: mesh\n");
+    std::printf("%s\n", pipeline::RunMeshStage(workspace, {}).Summary().c_str());
+    std::printf("demo 3/4: plan\n");
+    std::printf("%s\n", pipeline::RunPlanStage(workspace, {}).Summary().c_str());
     sim::ScanSimulationOptions scans;
-    scans.stations = FirstOutdoorAndIndoor(ws);
-    std::printf("demo 2/2: scan at stations");
+    scans.stations = pipeline::PlannedWorldStations(workspace);
+    std::printf("demo 4/4: scan at the planned stations");
     for (int id : scans.stations) std::printf(" %d", id);
-    std::printf(" (the first outdoor and indoor station: `plan` is not built yet)\n");
+    std::printf("\n");
     sim::SimulateScans(ws, assets, scans);
     std::printf(
-        "demo: not built yet, so not run: mesh, plan, synth, match, register, merge, eval, "
-        "export.\n"
-        "demo: the workspace is %s (images/, sparse/, scans/, truth/)\n",
+        "demo: not built yet, so not run: synth, match, register, merge, eval, export.\n"
+        "demo: the workspace is %s (images/, sparse/, mesh/, plan/, scans/, truth/)\n",
         ws.c_str());
     return 0;
   });

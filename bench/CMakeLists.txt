@@ -13,3 +13,7 @@ foreach(source ${bench_sources})
     endif()
   endforeach()
 endforeach()
+# bench_plan compares the planner's rays with a plain rtcIntersect1 loop, so it calls Embree itself.
+if(TARGET bench_plan)
+  target_link_libraries(bench_plan PRIVATE embree)
+endif()

@@ -16,7 +16,7 @@ want_validator=0
 for list in "$@"; do [[ "$list" == *packages-slow.txt ]] && want_validator=1; done
 install_validator() {
   if ((want_validator)) && command -v npm > /dev/null && ! npm ls -g gltf-validator > /dev/null 2>&1; then
-    npm install -g gltf-validator > /dev/null 2>&1 || echo "setup: npm could not install gltf-validator"
+    timeout 180 npm install -g gltf-validator > /dev/null 2>&1 || echo "setup: npm could not install gltf-validator"
   fi
 }
 if ((${#missing[@]} == 0)); then

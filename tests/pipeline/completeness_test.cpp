@@ -75,23 +75,36 @@ TEST(Completeness, CloudShiftedByTwoTauScoresZero) {
 }
 
 TEST(Completeness, HalfMissingCloudHasRecallOneHalf) {
-  // 1 m by 0.5 m; the reconstruction keeps the half with x < 0.5 m. The voxel grid (2.5 cm) puts
-  // the two halves in disjoint cells, and a missing cell more than τ from the kept half counts as
-  // missed: the cells within τ of the cut are found, so recall is 0.5 + 2 columns of 40.
+  // Two equal patches 1 m apart; the reconstruction has only the first.
+  std::vector<Eigen::Vector3f> gt = Plane(50, 50, 0.01f);
+  std::vector<Eigen::Vector3f> first = gt;
+  for (const Eigen::Vector3f& p : first) gt.push_back(p + Eigen::Vector3f(1.5f, 0.0f, 0.0f));
+  const CloudDistances d = ComputeCloudDistances(first, gt, Options());
+  const PrecisionRecall s = ScoreAt(d, kTau);
+  EXPECT_DOUBLE_EQ(s.precision, 1.0);
+  EXPECT_DOUBLE_EQ(s.recall, 0.5);
+  EXPECT_DOUBLE_EQ(s.fscore, 2 * 0.5 / 1.5);
+  EXPECT_EQ(s.num_ground_truth, 2 * s.num_reconstruction);
+}
+
+TEST(Completeness, CutCloudIsFoundUpToTauFromTheCut) {
+  // 1 m by 0.5 m, the reconstruction keeps x < 0.495 m: 20 of the 40 voxel columns (2.5 cm). A
+  // threshold under one voxel finds exactly the kept half; τ = 5 cm also finds the first missing
+  // column (2.5 cm from the cut) but not the third (7.5 cm).
   const std::vector<Eigen::Vector3f> gt = Plane(100, 50, 0.01f);
   std::vector<Eigen::Vector3f> half;
   for (const Eigen::Vector3f& p : gt) {
     if (p.x() < 0.495f) half.push_back(p);
   }
   const CloudDistances d = ComputeCloudDistances(half, gt, Options());
-  const PrecisionRecall s = ScoreAt(d, kTau);
-  EXPECT_DOUBLE_EQ(s.precision, 1.0);
+  const PrecisionRecall s = ScoreAt(d, 0.02);
   EXPECT_EQ(s.num_ground_truth, 40u * 20u);
   EXPECT_EQ(s.num_reconstruction, 20u * 20u);
-  EXPECT_DOUBLE_EQ(s.recall, (20.0 + 2.0) / 40.0);
-  EXPECT_NEAR(s.fscore, 2 * s.recall / (1 + s.recall), 1e-12);
-  // With a threshold below the voxel spacing only the kept half is found: exactly 0.5.
-  EXPECT_DOUBLE_EQ(ScoreAt(d, 0.02).recall, 0.5);
+  EXPECT_DOUBLE_EQ(s.precision, 1.0);
+  EXPECT_DOUBLE_EQ(s.recall, 0.5);
+  const double recall = ScoreAt(d, kTau).recall;
+  EXPECT_GE(recall, 21.0 / 40.0);
+  EXPECT_LE(recall, 22.0 / 40.0);
 }
 
 TEST(Completeness, RegionCropsBothClouds) {
@@ -142,7 +155,7 @@ TEST(Completeness, EmptyReconstructionScoresZero) {
 TEST(Completeness, CurveIsMonotoneAndMatchesScoreAt) {
   const std::vector<Eigen::Vector3f> gt = Plane(60, 40, 0.02f);
   std::vector<Eigen::Vector3f> rec = gt;
-  for (size_t i = 0; i < rec.size(); ++i) rec[i].z() += 0.002f * static_cast<float>(i % 50);
+  for (size_t i = 0; i < rec.size(); ++i) rec[i].z() += 0.0015f * static_cast<float>(i % 50);
   const CloudDistances d = ComputeCloudDistances(rec, gt, Options());
   const std::vector<double> taus = CurveThresholds(0.1, 20);
   ASSERT_EQ(taus.size(), 20u);
