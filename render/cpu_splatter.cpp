@@ -514,9 +514,7 @@ void CpuSplatter::Impl::WriteEmptyTile(uint32_t tile) {
 CpuSplatter::CpuSplatter(const SplatOptions& options) : impl_(std::make_unique<Impl>()) {
   options.Check();
   impl_->options = options;
-  impl_->threads = options.threads > 0
-                       ? options.threads
-                       : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  impl_->threads = ResolveThreads(options.threads);
   impl_->bins.resize(impl_->threads);
 }
 

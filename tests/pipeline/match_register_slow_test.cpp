@@ -33,7 +33,7 @@ namespace fs = std::filesystem;
 
 constexpr double kDeg = M_PI / 180.0;
 
-std::string Exe() { return std::string(SCANMERGE_BINARY_DIR) + "/app/scanmerge"; }
+std::string Exe() { return SCANMERGE_EXE; }
 
 void RunCli(const std::string& args) {
   int code = 0;
