@@ -1,0 +1,1353 @@
+#include "pipeline/eval_stage.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <numeric>
+#include <tuple>
+#include <unordered_map>
+
+#include <fmt/format.h>
+
+#include "geom/atomic_file.h"
+#include "geom/colmap_io.h"
+#include "geom/error.h"
+#include "geom/kdtree.h"
+#include "geom/ply.h"
+#include "geom/progress.h"
+#include "geom/text_reader.h"
+#include "optimize/umeyama.h"
+#include "pipeline/correspondences.h"
+#include "pipeline/json_io.h"
+#include "pipeline/plan_evaluation.h"
+#include "pipeline/scan_set.h"
+#include "render/image_io.h"
+
+namespace scanmerge::pipeline {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+constexpr double kRadToDeg = 180.0 / 3.14159265358979323846;
+
+// ---------------------------------------------------------------------------------------------
+// Small JSON readers that name the file and key.
+
+bool BoolMember(const json& value, const char* key, const std::string& file,
+                const std::string& where) {
+  const json& v = JsonMember(value, key, file, where);
+  if (!v.is_boolean()) throw Error(file, where + "." + key, "expected true or false");
+  return v.get<bool>();
+}
+
+double NumberMember(const json& value, const char* key, const std::string& file,
+                    const std::string& where) {
+  const json& v = JsonMember(value, key, file, where);
+  if (!v.is_number() || !std::isfinite(v.get<double>())) {
+    throw Error(file, where + "." + key, "expected a finite number");
+  }
+  return v.get<double>();
+}
+
+std::string StringMember(const json& value, const char* key, const std::string& file,
+                         const std::string& where) {
+  const json& v = JsonMember(value, key, file, where);
+  if (!v.is_string()) throw Error(file, where + "." + key, "expected a string");
+  return v.get<std::string>();
+}
+
+Eigen::Vector3d Vector3Member(const json& value, const char* key, const std::string& file,
+                              const std::string& where) {
+  const json& v = JsonMember(value, key, file, where);
+  const std::string path = where + "." + key;
+  if (!v.is_array() || v.size() != 3) throw Error(file, path, "expected an array of 3 numbers");
+  Eigen::Vector3d x;
+  for (int i = 0; i < 3; ++i) {
+    if (!v[i].is_number() || !std::isfinite(v[i].get<double>())) {
+      throw Error(file, path + "[" + std::to_string(i) + "]", "expected a finite number");
+    }
+    x[i] = v[i].get<double>();
+  }
+  return x;
+}
+
+json ArrayFile(const std::string& file) {
+  json value = ReadJsonFile(file);
+  if (!value.is_array()) throw Error(file, "(root)", "expected an array");
+  return value;
+}
+
+double Rms(const std::vector<double>& values) {
+  if (values.empty()) return 0.0;
+  double sum = 0.0;
+  for (double v : values) sum += v * v;
+  return std::sqrt(sum / values.size());
+}
+
+double Median(std::vector<double> values) {
+  if (values.empty()) return 0.0;
+  const size_t mid = values.size() / 2;
+  std::nth_element(values.begin(), values.begin() + mid, values.end());
+  const double upper = values[mid];
+  if (values.size() % 2 == 1) return upper;
+  return 0.5 * (upper + *std::max_element(values.begin(), values.begin() + mid));
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// Truth.
+
+EvalTruth LoadEvalTruth(const Workspace& workspace) {
+  const fs::path truth = workspace.truth();
+  if (!fs::is_directory(truth)) {
+    throw Error(truth.string(), "", "no truth folder: eval needs the simulator's ground truth");
+  }
+  EvalTruth result;
+  {
+    const std::string file = (truth / "reference_pairs.json").string();
+    const json pairs = ArrayFile(file);
+    for (size_t i = 0; i < pairs.size(); ++i) {
+      const std::string where = "[" + std::to_string(i) + "]";
+      const json& id = JsonMember(pairs[i], "point3D_id", file, where);
+      if (!id.is_number_unsigned()) {
+        throw Error(file, where + ".point3D_id", "expected an integer >= 0");
+      }
+      result.reference_pairs.push_back({id.get<uint64_t>(),
+                                        Vector3Member(pairs[i], "world", file, where),
+                                        BoolMember(pairs[i], "indoor", file, where)});
+    }
+  }
+  {
+    const std::string file = (truth / "cameras.json").string();
+    const json cameras = ArrayFile(file);
+    for (size_t i = 0; i < cameras.size(); ++i) {
+      const std::string where = "[" + std::to_string(i) + "]";
+      TrueCamera camera;
+      camera.cam_from_world = RigidFromJson(JsonMember(cameras[i], "cam_from_world", file, where),
+                                            file, where + ".cam_from_world");
+      camera.aerial = BoolMember(cameras[i], "aerial", file, where);
+      camera.indoor = BoolMember(cameras[i], "indoor", file, where);
+      const std::string name = StringMember(cameras[i], "name", file, where);
+      if (!result.cameras.emplace(name, camera).second) {
+        throw Error(file, where + ".name", "image " + name + " appears twice");
+      }
+    }
+  }
+  if (const fs::path path = truth / "scans.json"; fs::exists(path)) {
+    const std::string file = path.string();
+    const json scans = ReadJsonFile(file);
+    if (!scans.is_object()) throw Error(file, "(root)", "expected an object");
+    for (const auto& [name, value] : scans.items()) {
+      result.world_from_scan[name] = RigidFromJson(JsonMember(value, "world_from_scan", file, name),
+                                                   file, name + ".world_from_scan");
+    }
+  }
+  if (const fs::path path = truth / "sfm_error.json"; fs::exists(path)) {
+    const std::string file = path.string();
+    const json error = ReadJsonFile(file);
+    result.sfm_scale =
+        Sim3FromJson(JsonMember(error, "sfm_from_world", file, ""), file, "sfm_from_world").scale;
+  }
+  if (const fs::path path = truth / "world.json"; fs::exists(path)) {
+    const std::string file = path.string();
+    const double spacing = NumberMember(ReadJsonFile(file), "gt_spacing", file, "");
+    if (!(spacing > 0.0)) throw Error(file, "gt_spacing", "expected a number > 0");
+    result.gt_spacing = spacing;
+  }
+  if (fs::exists(truth / "gt_dense.ply")) result.gt_dense = truth / "gt_dense.ply";
+  if (fs::exists(truth / "mesh.ply") && fs::exists(truth / "faces.csv")) {
+    result.mesh = truth / "mesh.ply";
+    result.faces = truth / "faces.csv";
+  }
+  return result;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Merging accuracy.
+
+PairVisibility ComputePairVisibility(
+    const EvalTruth& truth,
+    const std::map<std::string, std::vector<Eigen::Vector3f>>& points_in_scan, double radius) {
+  if (!(radius > 0.0)) throw Error("", "reference_radius", "must be > 0");
+  PairVisibility visibility;
+  for (const auto& [name, points] : points_in_scan) {
+    auto it = truth.world_from_scan.find(name);
+    if (it == truth.world_from_scan.end()) {
+      throw Error("truth/scans.json", name, "no true pose for this scan");
+    }
+    const geom::Rigid3 scan_from_world = it->second.Inverse();
+    const geom::KdTree tree(points);
+    std::vector<uint8_t>& seen = visibility[name];
+    seen.assign(truth.reference_pairs.size(), 0);
+    for (size_t i = 0; i < truth.reference_pairs.size(); ++i) {
+      geom::Neighbor n;
+      const Eigen::Vector3f q = (scan_from_world * truth.reference_pairs[i].world).cast<float>();
+      seen[i] = tree.Nearest(q, &n) && std::sqrt(n.distance_squared) < radius;
+    }
+  }
+  return visibility;
+}
+
+MergingAccuracy ComputeMergingAccuracy(const geom::Reconstruction& model,
+                                       const ScanPoses& sfm_from_scan, const EvalTruth& truth,
+                                       const PairVisibility* visibility) {
+  if (sfm_from_scan.empty()) throw Error("", "scans", "no registered scan to measure in");
+  struct Candidate {
+    const std::string* name;
+    geom::Sim3 scan_from_sfm;
+    geom::Rigid3 scan_from_world;
+    Eigen::Vector3d origin_in_world;
+  };
+  std::vector<Candidate> scans;
+  for (const auto& [name, sim] : sfm_from_scan) {
+    auto it = truth.world_from_scan.find(name);
+    if (it == truth.world_from_scan.end()) {
+      throw Error("truth/scans.json", name, "no true pose for this scan");
+    }
+    scans.push_back({&name, sim.Inverse(), it->second.Inverse(), it->second.translation});
+  }
+  MergingAccuracy accuracy;
+  std::vector<double> all, indoor, outdoor;
+  for (size_t i = 0; i < truth.reference_pairs.size(); ++i) {
+    const ReferencePair& pair = truth.reference_pairs[i];
+    const geom::Point3D* point = model.points3D.Find(pair.point3D_id);
+    if (point == nullptr) {
+      ++accuracy.num_missing;
+      continue;
+    }
+    // The nearest scan (by its true origin) that saw the point: the scan a surveyor would pick
+    // the laser point in.
+    const Candidate* best = nullptr;
+    for (const Candidate& c : scans) {
+      if (visibility != nullptr) {
+        auto it = visibility->find(*c.name);
+        if (it == visibility->end() || !it->second.at(i)) continue;
+      }
+      if (best == nullptr || (c.origin_in_world - pair.world).squaredNorm() <
+                                 (best->origin_in_world - pair.world).squaredNorm()) {
+        best = &c;
+      }
+    }
+    if (best == nullptr) {
+      ++accuracy.num_unseen;
+      continue;
+    }
+    const double error =
+        (best->scan_from_sfm * point->xyz - best->scan_from_world * pair.world).norm();
+    accuracy.pairs.push_back({pair.point3D_id, pair.indoor, *best->name, error});
+    all.push_back(error);
+    (pair.indoor ? indoor : outdoor).push_back(error);
+  }
+  accuracy.rms = Rms(all);
+  accuracy.rms_indoor = Rms(indoor);
+  accuracy.rms_outdoor = Rms(outdoor);
+  accuracy.num_indoor = static_cast<int>(indoor.size());
+  accuracy.num_outdoor = static_cast<int>(outdoor.size());
+  return accuracy;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Pose errors.
+
+PoseErrors ComputePoseErrors(const geom::Reconstruction& model, const ScanPoses& sfm_from_scan,
+                             const EvalTruth& truth) {
+  std::vector<Eigen::Vector3d> source, target;
+  std::vector<const geom::Image*> images;
+  std::vector<const TrueCamera*> true_cameras;
+  for (const geom::Image& image : model.images) {
+    auto it = truth.cameras.find(image.name);
+    if (it == truth.cameras.end()) continue;
+    source.push_back(image.cam_from_world.Origin());
+    target.push_back(it->second.cam_from_world.Origin());
+    images.push_back(&image);
+    true_cameras.push_back(&it->second);
+  }
+  const std::optional<geom::Sim3> world_from_sfm = optimize::EstimateSim3(source, target);
+  if (!world_from_sfm) {
+    throw Error("truth/cameras.json", "",
+                fmt::format("{} cameras match the model by name: too few, or their centres do not "
+                            "fix a similarity",
+                            source.size()));
+  }
+  PoseErrors errors;
+  errors.world_from_sfm = *world_from_sfm;
+  errors.num_cameras = static_cast<int>(source.size());
+  std::vector<double> positions, rotations;
+  for (size_t i = 0; i < source.size(); ++i) {
+    positions.push_back((*world_from_sfm * source[i] - target[i]).norm());
+    const geom::Rigid3 cam_from_world = world_from_sfm->TransformPose(images[i]->cam_from_world);
+    rotations.push_back(
+        geom::AngleBetween(cam_from_world.rotation, true_cameras[i]->cam_from_world.rotation) *
+        kRadToDeg);
+  }
+  errors.position_rms = Rms(positions);
+  errors.position_median = Median(positions);
+  errors.position_max = *std::max_element(positions.begin(), positions.end());
+  errors.rotation_mean_deg =
+      std::accumulate(rotations.begin(), rotations.end(), 0.0) / rotations.size();
+  errors.rotation_median_deg = Median(rotations);
+  errors.rotation_max_deg = *std::max_element(rotations.begin(), rotations.end());
+  for (const auto& [name, sim] : sfm_from_scan) {
+    auto it = truth.world_from_scan.find(name);
+    if (it == truth.world_from_scan.end()) {
+      throw Error("truth/scans.json", name, "no true pose for this scan");
+    }
+    const geom::Sim3 world_from_scan = *world_from_sfm * sim;
+    errors.scans.push_back(
+        {name, (world_from_scan.translation - it->second.translation).norm(),
+         geom::AngleBetween(world_from_scan.rotation, it->second.rotation) * kRadToDeg,
+         world_from_scan.scale});
+  }
+  return errors;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Completeness inputs.
+
+std::vector<Eigen::Vector3f> GroundSfmPoints(const geom::Reconstruction& model,
+                                             const EvalTruth& truth,
+                                             const geom::Sim3& world_from_sfm) {
+  std::unordered_map<uint32_t, bool> aerial;  // image_id -> aerial
+  for (const geom::Image& image : model.images) {
+    auto it = truth.cameras.find(image.name);
+    aerial[image.image_id] = it != truth.cameras.end() && it->second.aerial;
+  }
+  std::vector<Eigen::Vector3f> points;
+  points.reserve(model.points3D.size());
+  for (const geom::Point3D& point : model.points3D) {
+    const bool seen_from_ground =
+        std::any_of(point.track.begin(), point.track.end(), [&](const geom::TrackElement& e) {
+          return aerial.count(e.image_id) && !aerial[e.image_id];
+        });
+    if (seen_from_ground) points.push_back((world_from_sfm * point.xyz).cast<float>());
+  }
+  return points;
+}
+
+std::vector<uint8_t> LabelIndoor(std::span<const Eigen::Vector3f> points, const fs::path& mesh_path,
+                                 const fs::path& faces_path, double spacing) {
+  if (!(spacing > 0.0)) throw Error("", "spacing", "must be > 0");
+  const geom::Mesh mesh = geom::ReadPlyMesh(mesh_path.string());
+  // faces.csv: face,material,low_texture,complex,indoor,area (a header, one line per face).
+  std::vector<uint8_t> face_indoor(mesh.NumFaces(), 0);
+  std::vector<uint8_t> seen(mesh.NumFaces(), 0);
+  {
+    geom::TextReader reader(faces_path.string());
+    std::string_view line;
+    if (!reader.NextLine(&line)) reader.Fail("empty file: expected a header");
+    int indoor_column = -1, face_column = -1;
+    {
+      int column = 0;
+      size_t start = 0;
+      const std::string header(line);
+      while (start <= header.size()) {
+        const size_t comma = std::min(header.find(',', start), header.size());
+        const std::string name = header.substr(start, comma - start);
+        if (name == "indoor") indoor_column = column;
+        if (name == "face") face_column = column;
+        ++column;
+        start = comma + 1;
+      }
+    }
+    if (indoor_column < 0 || face_column < 0) reader.Fail("expected columns face and indoor");
+    while (reader.NextLine(&line)) {
+      if (line.empty()) continue;
+      std::vector<std::string_view> fields;
+      size_t start = 0;
+      while (start <= line.size()) {
+        const size_t comma = std::min(line.find(',', start), line.size());
+        fields.push_back(line.substr(start, comma - start));
+        start = comma + 1;
+      }
+      int64_t face = 0, flag = 0;
+      if (static_cast<int>(fields.size()) <= std::max(indoor_column, face_column) ||
+          !geom::ParseNumber(fields[face_column], &face) ||
+          !geom::ParseNumber(fields[indoor_column], &flag) || (flag != 0 && flag != 1)) {
+        reader.Fail("expected a face index and an indoor flag 0 or 1");
+      }
+      if (face < 0 || face >= static_cast<int64_t>(mesh.NumFaces())) {
+        reader.Fail(fmt::format("face {} is not in {} ({} faces)", face, mesh_path.string(),
+                                mesh.NumFaces()));
+      }
+      face_indoor[face] = static_cast<uint8_t>(flag);
+      seen[face] = 1;
+    }
+    if (std::find(seen.begin(), seen.end(), 0) != seen.end()) {
+      throw Error(faces_path.string(), "", "does not label every face of the mesh");
+    }
+  }
+  // Samples on a barycentric grid fine enough that no point of a face is farther than `spacing`
+  // from one of its samples.
+  std::vector<Eigen::Vector3f> samples;
+  std::vector<uint32_t> sample_face;
+  for (size_t f = 0; f < mesh.NumFaces(); ++f) {
+    const Eigen::Vector3i& t = mesh.triangles[f];
+    const Eigen::Vector3f a = mesh.vertices[t[0]], b = mesh.vertices[t[1]], c = mesh.vertices[t[2]];
+    const double longest = std::max({(b - a).norm(), (c - b).norm(), (a - c).norm()});
+    const int n = std::max(1, static_cast<int>(std::ceil(longest / spacing)));
+    for (int i = 0; i <= n; ++i) {
+      for (int j = 0; i + j <= n; ++j) {
+        const float u = static_cast<float>(i) / n, v = static_cast<float>(j) / n;
+        samples.push_back(a + u * (b - a) + v * (c - a));
+        sample_face.push_back(static_cast<uint32_t>(f));
+      }
+    }
+  }
+  std::vector<uint8_t> labels(points.size(), 0);
+  if (samples.empty()) return labels;
+  const geom::KdTree tree(samples);
+  for (size_t i = 0; i < points.size(); ++i) {
+    geom::Neighbor n;
+    tree.Nearest(points[i], &n);
+    labels[i] = face_indoor[sample_face[n.index]];
+  }
+  return labels;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Plots.
+
+namespace {
+
+// 5x7 glyphs, one byte per row, bit 4 the leftmost column.
+struct Glyph {
+  char c;
+  std::array<uint8_t, 7> rows;
+};
+
+constexpr Glyph kFont[] = {
+    {'0', {0x0E, 0x11, 0x13, 0x15, 0x19, 0x11, 0x0E}},
+    {'1', {0x04, 0x0C, 0x04, 0x04, 0x04, 0x04, 0x0E}},
+    {'2', {0x0E, 0x11, 0x01, 0x02, 0x04, 0x08, 0x1F}},
+    {'3', {0x1F, 0x02, 0x04, 0x02, 0x01, 0x11, 0x0E}},
+    {'4', {0x02, 0x06, 0x0A, 0x12, 0x1F, 0x02, 0x02}},
+    {'5', {0x1F, 0x10, 0x1E, 0x01, 0x01, 0x11, 0x0E}},
+    {'6', {0x06, 0x08, 0x10, 0x1E, 0x11, 0x11, 0x0E}},
+    {'7', {0x1F, 0x01, 0x02, 0x04, 0x08, 0x08, 0x08}},
+    {'8', {0x0E, 0x11, 0x11, 0x0E, 0x11, 0x11, 0x0E}},
+    {'9', {0x0E, 0x11, 0x11, 0x0F, 0x01, 0x02, 0x0C}},
+    {'A', {0x0E, 0x11, 0x11, 0x11, 0x1F, 0x11, 0x11}},
+    {'B', {0x1E, 0x11, 0x11, 0x1E, 0x11, 0x11, 0x1E}},
+    {'C', {0x0E, 0x11, 0x10, 0x10, 0x10, 0x11, 0x0E}},
+    {'D', {0x1C, 0x12, 0x11, 0x11, 0x11, 0x12, 0x1C}},
+    {'E', {0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x1F}},
+    {'F', {0x1F, 0x10, 0x10, 0x1E, 0x10, 0x10, 0x10}},
+    {'G', {0x0E, 0x11, 0x10, 0x17, 0x11, 0x11, 0x0F}},
+    {'H', {0x11, 0x11, 0x11, 0x1F, 0x11, 0x11, 0x11}},
+    {'I', {0x0E, 0x04, 0x04, 0x04, 0x04, 0x04, 0x0E}},
+    {'J', {0x07, 0x02, 0x02, 0x02, 0x02, 0x12, 0x0C}},
+    {'K', {0x11, 0x12, 0x14, 0x18, 0x14, 0x12, 0x11}},
+    {'L', {0x10, 0x10, 0x10, 0x10, 0x10, 0x10, 0x1F}},
+    {'M', {0x11, 0x1B, 0x15, 0x15, 0x11, 0x11, 0x11}},
+    {'N', {0x11, 0x11, 0x19, 0x15, 0x13, 0x11, 0x11}},
+    {'O', {0x0E, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E}},
+    {'P', {0x1E, 0x11, 0x11, 0x1E, 0x10, 0x10, 0x10}},
+    {'Q', {0x0E, 0x11, 0x11, 0x11, 0x15, 0x12, 0x0D}},
+    {'R', {0x1E, 0x11, 0x11, 0x1E, 0x14, 0x12, 0x11}},
+    {'S', {0x0F, 0x10, 0x10, 0x0E, 0x01, 0x01, 0x1E}},
+    {'T', {0x1F, 0x04, 0x04, 0x04, 0x04, 0x04, 0x04}},
+    {'U', {0x11, 0x11, 0x11, 0x11, 0x11, 0x11, 0x0E}},
+    {'V', {0x11, 0x11, 0x11, 0x11, 0x11, 0x0A, 0x04}},
+    {'W', {0x11, 0x11, 0x11, 0x15, 0x15, 0x15, 0x0A}},
+    {'X', {0x11, 0x11, 0x0A, 0x04, 0x0A, 0x11, 0x11}},
+    {'Y', {0x11, 0x11, 0x11, 0x0A, 0x04, 0x04, 0x04}},
+    {'Z', {0x1F, 0x01, 0x02, 0x04, 0x08, 0x10, 0x1F}},
+    {'.', {0x00, 0x00, 0x00, 0x00, 0x00, 0x0C, 0x0C}},
+    {',', {0x00, 0x00, 0x00, 0x00, 0x0C, 0x04, 0x08}},
+    {'-', {0x00, 0x00, 0x00, 0x1F, 0x00, 0x00, 0x00}},
+    {'+', {0x00, 0x04, 0x04, 0x1F, 0x04, 0x04, 0x00}},
+    {'=', {0x00, 0x00, 0x1F, 0x00, 0x1F, 0x00, 0x00}},
+    {'(', {0x02, 0x04, 0x08, 0x08, 0x08, 0x04, 0x02}},
+    {')', {0x08, 0x04, 0x02, 0x02, 0x02, 0x04, 0x08}},
+    {'/', {0x00, 0x01, 0x02, 0x04, 0x08, 0x10, 0x00}},
+    {':', {0x00, 0x0C, 0x0C, 0x00, 0x0C, 0x0C, 0x00}},
+    {'%', {0x18, 0x19, 0x02, 0x04, 0x08, 0x13, 0x03}},
+    {'_', {0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x1F}},
+    {'?', {0x0E, 0x11, 0x01, 0x02, 0x04, 0x00, 0x04}},
+};
+
+constexpr int kGlyphAdvance = 6;  // 5 columns and a gap
+
+using Canvas = render::Image<geom::Rgb8>;
+
+void SetPixel(Canvas* canvas, int x, int y, const geom::Rgb8& color) {
+  if (x >= 0 && y >= 0 && x < canvas->width && y < canvas->height) (*canvas)(x, y) = color;
+}
+
+void FillRect(Canvas* canvas, int x0, int y0, int x1, int y1, const geom::Rgb8& color) {
+  for (int y = y0; y <= y1; ++y) {
+    for (int x = x0; x <= x1; ++x) SetPixel(canvas, x, y, color);
+  }
+}
+
+int TextWidth(const std::string& text, int scale) {
+  return static_cast<int>(text.size()) * kGlyphAdvance * scale;
+}
+
+// Draws `text` with its top-left corner at (x, y); `vertical` turns it a quarter counter-clockwise
+// (reading bottom to top, for the y axis label), then (x, y) is its bottom-left corner.
+void DrawText(Canvas* canvas, const std::string& text, int x, int y, int scale,
+              const geom::Rgb8& color, bool vertical = false) {
+  for (size_t k = 0; k < text.size(); ++k) {
+    char c = text[k];
+    if (c >= 'a' && c <= 'z') c = static_cast<char>(c - 'a' + 'A');
+    if (c == ' ') continue;
+    const Glyph* glyph = nullptr;
+    for (const Glyph& g : kFont) {
+      if (g.c == c) glyph = &g;
+    }
+    if (glyph == nullptr) glyph = &kFont[std::size(kFont) - 1];  // '?'
+    const int offset = static_cast<int>(k) * kGlyphAdvance * scale;
+    for (int row = 0; row < 7; ++row) {
+      for (int col = 0; col < 5; ++col) {
+        if (!((glyph->rows[row] >> (4 - col)) & 1)) continue;
+        for (int sy = 0; sy < scale; ++sy) {
+          for (int sx = 0; sx < scale; ++sx) {
+            const int u = offset + col * scale + sx, v = row * scale + sy;
+            if (vertical) {
+              SetPixel(canvas, x + v, y - u, color);
+            } else {
+              SetPixel(canvas, x + u, y + v, color);
+            }
+          }
+        }
+      }
+    }
+  }
+}
+
+// A line two pixels wide (Bresenham, each step a 2x2 dot).
+void DrawLine(Canvas* canvas, int x0, int y0, int x1, int y1, const geom::Rgb8& color) {
+  const int dx = std::abs(x1 - x0), dy = -std::abs(y1 - y0);
+  const int sx = x0 < x1 ? 1 : -1, sy = y0 < y1 ? 1 : -1;
+  int error = dx + dy;
+  while (true) {
+    FillRect(canvas, x0, y0, x0 + 1, y0 + 1, color);
+    if (x0 == x1 && y0 == y1) break;
+    const int e2 = 2 * error;
+    if (e2 >= dy) {
+      error += dy;
+      x0 += sx;
+    }
+    if (e2 <= dx) {
+      error += dx;
+      y0 += sy;
+    }
+  }
+}
+
+std::string TickLabel(double value) {
+  if (std::abs(value) < 1e-12) return "0";
+  return fmt::format("{:.3g}", value);
+}
+
+}  // namespace
+
+render::Image<geom::Rgb8> DrawLinePlot(const LinePlot& plot) {
+  if (plot.width < 200 || plot.height < 150) {
+    throw Error("", "plot", "a canvas of at least 200 x 150 pixels is needed");
+  }
+  if (!(plot.x_max > plot.x_min) || !(plot.y_max > plot.y_min) || !std::isfinite(plot.x_min) ||
+      !std::isfinite(plot.x_max) || !std::isfinite(plot.y_min) || !std::isfinite(plot.y_max)) {
+    throw Error("", "plot", "expected finite ranges with max > min");
+  }
+  const geom::Rgb8 white = {255, 255, 255}, black = {0, 0, 0}, grid = {225, 225, 225};
+  Canvas canvas(plot.width, plot.height, white);
+  const int left = 70, right = plot.width - 20, top = 36, bottom = plot.height - 46;
+  auto to_x = [&](double x) {
+    return left + static_cast<int>(
+                      std::lround((x - plot.x_min) / (plot.x_max - plot.x_min) * (right - left)));
+  };
+  auto to_y = [&](double y) {
+    return bottom - static_cast<int>(
+                        std::lround((y - plot.y_min) / (plot.y_max - plot.y_min) * (bottom - top)));
+  };
+  // Four steps on x (the curves span 4 τ: ticks at τ, 2τ, ...), five on y (20 % steps).
+  constexpr int kTicksX = 4, kTicksY = 5;
+  for (int i = 0; i <= kTicksX; ++i) {
+    const double xv = plot.x_min + (plot.x_max - plot.x_min) * i / kTicksX;
+    const int x = to_x(xv);
+    for (int yy = top; yy <= bottom; ++yy) SetPixel(&canvas, x, yy, grid);
+    FillRect(&canvas, x, bottom, x, bottom + 5, black);
+    const std::string label = TickLabel(xv);
+    DrawText(&canvas, label, x - TextWidth(label, 1) / 2, bottom + 9, 1, black);
+  }
+  for (int i = 0; i <= kTicksY; ++i) {
+    const double yv = plot.y_min + (plot.y_max - plot.y_min) * i / kTicksY;
+    const int y = to_y(yv);
+    for (int xx = left; xx <= right; ++xx) SetPixel(&canvas, xx, y, grid);
+    FillRect(&canvas, left - 5, y, left, y, black);
+    const std::string label = TickLabel(yv);
+    DrawText(&canvas, label, left - 9 - TextWidth(label, 1), y - 3, 1, black);
+  }
+  FillRect(&canvas, left, top, left, bottom, black);
+  FillRect(&canvas, left, bottom, right, bottom, black);
+  DrawText(&canvas, plot.title, (left + right) / 2 - TextWidth(plot.title, 2) / 2, 10, 2, black);
+  DrawText(&canvas, plot.x_label, (left + right) / 2 - TextWidth(plot.x_label, 1) / 2, bottom + 24,
+           1, black);
+  DrawText(&canvas, plot.y_label, 14, (top + bottom) / 2 + TextWidth(plot.y_label, 1) / 2, 1, black,
+           /*vertical=*/true);
+  for (const PlotSeries& series : plot.series) {
+    for (size_t i = 1; i < series.points.size(); ++i) {
+      const Eigen::Vector2d& a = series.points[i - 1];
+      const Eigen::Vector2d& b = series.points[i];
+      if (!a.allFinite() || !b.allFinite()) continue;
+      DrawLine(&canvas, to_x(a.x()), to_y(a.y()), to_x(b.x()), to_y(b.y()), series.color);
+    }
+  }
+  // Legend, bottom right inside the axes (the curves rise to the upper left).
+  int legend_width = 0;
+  for (const PlotSeries& series : plot.series) {
+    legend_width = std::max(legend_width, TextWidth(series.label, 1));
+  }
+  const int row = 12;
+  const int x0 = right - legend_width - 40;
+  int y0 = bottom - 10 - row * static_cast<int>(plot.series.size());
+  for (const PlotSeries& series : plot.series) {
+    FillRect(&canvas, x0, y0 + 2, x0 + 20, y0 + 4, series.color);
+    DrawText(&canvas, series.label, x0 + 26, y0, 1, black);
+    y0 += row;
+  }
+  return canvas;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The stage.
+
+void EvalOptions::Check() const {
+  if (tau < 0.0 || !std::isfinite(tau)) throw Error("", "tau", "must be finite and >= 0");
+  if (reference_radius < 0.0 || !std::isfinite(reference_radius)) {
+    throw Error("", "reference_radius", "must be finite and >= 0");
+  }
+  if (curve_points < 2) throw Error("", "curve_points", "must be >= 2");
+  if (threads < 1) throw Error("", "threads", "must be >= 1");
+  if (omega_sweep && omega_lg.empty()) throw Error("", "omega_lg", "must not be empty");
+  for (int lg : omega_lg) {
+    if (lg < -12 || lg > 12) throw Error("", "omega_lg", "each lg(r_c) must lie in [-12, 12]");
+  }
+  merge.Check();
+}
+
+json EvalOptions::ToJson() const {
+  return {{"tau", tau},
+          {"reference_radius", reference_radius},
+          {"curve_points", curve_points},
+          {"baselines", baselines},
+          {"omega_sweep", omega_sweep},
+          {"omega_lg", omega_lg},
+          {"merge", merge.ToJson()}};
+}
+
+namespace {
+
+struct Method {
+  std::string key;    // report.json key
+  std::string label;  // table column
+  const geom::Reconstruction* model = nullptr;
+  ScanPoses scans;
+};
+
+ScanPoses PosesOf(const MergeResult& result) {
+  ScanPoses poses;
+  for (const MergedScan& scan : result.scans) poses.emplace_back(scan.name, scan.sfm_from_scan);
+  return poses;
+}
+
+// merged/scans.json: the fine result's scans.
+ScanPoses ReadMergedScans(const Workspace& workspace) {
+  const std::string file = (workspace.merged() / "scans.json").string();
+  const json merged = ReadJsonFile(file);
+  const json& scans = JsonMember(merged, "scans", file, "");
+  if (!scans.is_array()) throw Error(file, "scans", "expected an array");
+  ScanPoses poses;
+  for (size_t i = 0; i < scans.size(); ++i) {
+    const std::string where = "scans[" + std::to_string(i) + "]";
+    poses.emplace_back(StringMember(scans[i], "name", file, where),
+                       Sim3FromJson(JsonMember(scans[i], "sfm_from_scan", file, where), file,
+                                    where + ".sfm_from_scan"));
+  }
+  if (poses.empty()) throw Error(file, "scans", "no merged scan");
+  return poses;
+}
+
+// coarse/<scan>.json of every registered scan, in name order.
+ScanPoses ReadCoarseScans(const Workspace& workspace) {
+  const fs::path folder = workspace.coarse();
+  if (!fs::is_directory(folder)) throw Error(folder.string(), "", "no coarse folder");
+  std::vector<fs::path> files;
+  for (const fs::directory_entry& entry : fs::directory_iterator(folder)) {
+    if (entry.path().extension() == ".json" && entry.path().filename() != "summary.json") {
+      files.push_back(entry.path());
+    }
+  }
+  std::sort(files.begin(), files.end());
+  ScanPoses poses;
+  for (const fs::path& path : files) {
+    const CoarseRegistration coarse = ReadCoarseRegistration(path);
+    if (coarse.status == CoarseStatus::kRegistered) {
+      poses.emplace_back(coarse.scan, coarse.sfm_from_scan);
+    }
+  }
+  if (poses.empty()) throw Error(folder.string(), "", "no registered scan");
+  return poses;
+}
+
+json PrToJson(const PrecisionRecall& s) {
+  return {{"tau", s.tau},
+          {"precision", s.precision},
+          {"recall", s.recall},
+          {"fscore", s.fscore},
+          {"num_reconstruction", s.num_reconstruction},
+          {"num_ground_truth", s.num_ground_truth}};
+}
+
+json AccuracyToJson(const MergingAccuracy& a) {
+  json pairs = json::array();
+  for (const PairError& p : a.pairs) {
+    pairs.push_back(
+        {{"point3D_id", p.point3D_id}, {"indoor", p.indoor}, {"scan", p.scan}, {"error", p.error}});
+  }
+  return {{"rms", a.rms},
+          {"rms_indoor", a.rms_indoor},
+          {"rms_outdoor", a.rms_outdoor},
+          {"num_indoor", a.num_indoor},
+          {"num_outdoor", a.num_outdoor},
+          {"num_missing", a.num_missing},
+          {"num_unseen", a.num_unseen},
+          {"pairs", pairs}};
+}
+
+json PoseErrorsToJson(const PoseErrors& e) {
+  json scans = json::array();
+  for (const ScanPoseError& s : e.scans) {
+    scans.push_back({{"name", s.name},
+                     {"position", s.position},
+                     {"rotation_deg", s.rotation_deg},
+                     {"scale", s.scale}});
+  }
+  return {{"world_from_sfm", Sim3ToJson(e.world_from_sfm)},
+          {"num_cameras", e.num_cameras},
+          {"position_rms", e.position_rms},
+          {"position_median", e.position_median},
+          {"position_max", e.position_max},
+          {"rotation_mean_deg", e.rotation_mean_deg},
+          {"rotation_median_deg", e.rotation_median_deg},
+          {"rotation_max_deg", e.rotation_max_deg},
+          {"scans", scans}};
+}
+
+// Tanks and Temples colours: within τ a ramp from dark blue (0) over green to yellow (τ), beyond τ
+// red, unmeasured (nothing on the other side) grey.
+geom::Rgb8 ErrorColor(float distance, double tau) {
+  if (!std::isfinite(distance)) return {128, 128, 128};
+  if (distance >= tau) return {220, 30, 30};
+  const double t = distance / tau;
+  const double r = t < 0.5 ? 0.0 : (t - 0.5) * 2.0 * 250.0;
+  const double g = t < 0.5 ? 60.0 + t * 2.0 * 140.0 : 200.0 + (t - 0.5) * 2.0 * 30.0;
+  const double b = t < 0.5 ? 160.0 - t * 2.0 * 100.0 : 60.0 - (t - 0.5) * 2.0 * 60.0;
+  return {static_cast<uint8_t>(std::lround(r)), static_cast<uint8_t>(std::lround(g)),
+          static_cast<uint8_t>(std::lround(b))};
+}
+
+void WriteErrorPly(const fs::path& path, const std::vector<Eigen::Vector3f>& points,
+                   const std::vector<float>& distances, double tau, const std::string& comment) {
+  geom::PointCloud cloud;
+  cloud.xyz = points;
+  cloud.rgb.resize(points.size());
+  geom::PlyScalarField distance{"distance", geom::PlyType::kFloat32, {}};
+  distance.values.resize(points.size());
+  for (size_t i = 0; i < points.size(); ++i) {
+    cloud.rgb[i] = ErrorColor(distances[i], tau);
+    // -1: nothing on the other side to measure against.
+    distance.values[i] = std::isfinite(distances[i]) ? distances[i] : -1.0f;
+  }
+  geom::PlyWriteOptions options;
+  options.comments = {comment,
+                      fmt::format("scanmerge eval: tau {} m; distance -1 = unmeasured", tau)};
+  geom::WritePly(path.string(), cloud, {distance}, options);
+}
+
+std::string Mm(double metres) { return fmt::format("{:.2f} mm", metres * 1000.0); }
+
+std::string Pct(double share) { return fmt::format("{:.2f}", share * 100.0); }
+
+// The scans of each t_c of the plan and whether they are all in the workspace.
+struct PlannedSet {
+  double t_c = 0.0;
+  std::string label;               // "1/8"
+  int num_scans = -1;              // -1: unknown (no plan)
+  std::vector<std::string> scans;  // present scans that belong to it
+  bool measured = false;
+  std::string note;
+};
+
+// "1/8" or "0.125".
+bool ParseFraction(std::string_view token, double* value) {
+  const size_t slash = token.find('/');
+  if (slash == std::string_view::npos) return geom::ParseNumber(token, value) && *value > 0.0;
+  double a = 0.0, b = 0.0;
+  if (!geom::ParseNumber(token.substr(0, slash), &a) ||
+      !geom::ParseNumber(token.substr(slash + 1), &b) || !(b > 0.0) || !(a > 0.0)) {
+    return false;
+  }
+  *value = a / b;
+  return true;
+}
+
+std::vector<std::string_view> SplitCsv(std::string_view line) {
+  std::vector<std::string_view> fields;
+  size_t start = 0;
+  while (start <= line.size()) {
+    const size_t comma = std::min(line.find(',', start), line.size());
+    std::string_view field = line.substr(start, comma - start);
+    while (!field.empty() && (field.front() == ' ' || field.front() == '"')) field.remove_prefix(1);
+    while (!field.empty() && (field.back() == ' ' || field.back() == '"' || field.back() == '\r')) {
+      field.remove_suffix(1);
+    }
+    fields.push_back(field);
+    start = comma + 1;
+  }
+  return fields;
+}
+
+// plan/coverage.csv: a header naming the t_c column ("coverage_threshold") and the scan-count
+// column ("scans"), then one row per t_c.
+std::vector<std::pair<double, int>> ReadCoverageCsv(const fs::path& path) {
+  geom::TextReader reader(path.string());
+  std::string_view line;
+  if (!reader.NextLine(&line)) reader.Fail("empty file: expected a header");
+  const std::vector<std::string_view> header = SplitCsv(line);
+  int tc_column = -1, scans_column = -1;
+  for (size_t i = 0; i < header.size(); ++i) {
+    if (header[i] == "coverage_threshold") tc_column = static_cast<int>(i);
+    if (header[i] == "scans") scans_column = static_cast<int>(i);
+  }
+  if (tc_column < 0 || scans_column < 0) {
+    reader.Fail("expected a header with columns coverage_threshold and scans");
+  }
+  std::vector<std::pair<double, int>> rows;
+  while (reader.NextLine(&line)) {
+    if (line.empty()) continue;
+    const std::vector<std::string_view> fields = SplitCsv(line);
+    double t_c = 0.0;
+    int64_t n = 0;
+    if (static_cast<int>(fields.size()) <= std::max(tc_column, scans_column) ||
+        !ParseFraction(fields[tc_column], &t_c) || !geom::ParseNumber(fields[scans_column], &n) ||
+        n < 0) {
+      reader.Fail("expected t_c > 0 (a number or a/b) and a scan count >= 0");
+    }
+    rows.emplace_back(t_c, static_cast<int>(n));
+  }
+  return rows;
+}
+
+std::string FractionLabel(double t_c) {
+  for (int d : {1, 2, 4, 8, 16, 32, 64}) {
+    if (std::abs(t_c * d - std::round(t_c * d)) < 1e-9 && std::round(t_c * d) == 1) {
+      return d == 1 ? "1" : "1/" + std::to_string(d);
+    }
+  }
+  return fmt::format("{:g}", t_c);
+}
+
+std::vector<PlannedSet> PlannedSets(const Workspace& workspace, const ScanPoses& merged) {
+  const fs::path coverage = workspace.plan() / "coverage.csv";
+  const fs::path stations_path = workspace.plan() / "stations.json";
+  if (!fs::exists(coverage) || !fs::exists(stations_path)) return {};
+  const std::vector<std::pair<double, int>> rows = ReadCoverageCsv(coverage);
+  // The simulator's sidecars name the station a scan was taken at; the plan's stations are mapped
+  // to the same ids through their images (truth/cameras.json).
+  std::map<int64_t, std::string> scan_at_station;
+  for (const auto& [name, sim] : merged) {
+    const fs::path sidecar = workspace.scans() / (name + ".json");
+    if (!fs::exists(sidecar)) continue;
+    const json value = ReadJsonFile(sidecar);
+    if (value.is_object() && value.contains("station") && value["station"].is_number_integer()) {
+      scan_at_station[value["station"].get<int64_t>()] = name;
+    }
+  }
+  std::vector<std::string> resolved;
+  for (int station : PlannedWorldStations(workspace)) {
+    auto it = scan_at_station.find(station);
+    resolved.push_back(it == scan_at_station.end() ? std::string() : it->second);
+  }
+  std::vector<PlannedSet> sets;
+  for (double t_c : {1.0 / 16, 1.0 / 8, 1.0 / 4}) {
+    PlannedSet set;
+    set.t_c = t_c;
+    set.label = FractionLabel(t_c);
+    for (const auto& [row_tc, n] : rows) {
+      if (std::abs(row_tc - t_c) < 1e-9) set.num_scans = n;
+    }
+    if (set.num_scans < 0) {
+      set.note = "not in plan/coverage.csv";
+      sets.push_back(set);
+      continue;
+    }
+    int missing = 0;
+    for (int k = 0; k < set.num_scans; ++k) {
+      if (k < static_cast<int>(resolved.size()) && !resolved[k].empty()) {
+        set.scans.push_back(resolved[k]);
+      } else {
+        ++missing;
+      }
+    }
+    set.measured = missing == 0 && set.num_scans > 0;
+    set.note = set.measured
+                   ? fmt::format("the {} planned scans, as merged with all {} present",
+                                 set.num_scans, merged.size())
+                   : fmt::format("not measured: {} of its {} planned scans are not in the merge",
+                                 missing, set.num_scans);
+    sets.push_back(set);
+  }
+  return sets;
+}
+
+struct SweepEntry {
+  int lg = 0;
+  double omega = 0.0;
+  double initial_cost_ratio = 0.0;
+  int iterations = 0;
+  MergingAccuracy accuracy;
+};
+
+struct CompletenessMethod {
+  std::string key;
+  std::string label;
+  bool measured = false;
+  std::string note;
+  std::vector<std::string> scans;
+  PrecisionRecall all, indoor, outdoor;
+  std::vector<PrecisionRecall> curve;
+};
+
+const geom::Rgb8 kSeriesColors[] = {{90, 90, 90},  {200, 40, 40},  {40, 110, 200},
+                                    {40, 150, 60}, {150, 60, 180}, {230, 140, 20}};
+
+void WriteCurvePlot(const fs::path& path, const std::vector<CompletenessMethod>& methods,
+                    double max_tau, bool precision) {
+  LinePlot plot;
+  plot.title = precision ? "Precision" : "Recall";
+  plot.x_label = "tau (cm)";
+  plot.y_label = precision ? "precision (%)" : "recall (%)";
+  plot.x_max = max_tau * 100.0;
+  plot.y_max = 100.0;
+  size_t color = 0;
+  for (const CompletenessMethod& m : methods) {
+    if (!m.measured) continue;
+    PlotSeries series;
+    series.label = m.label;
+    series.color = kSeriesColors[color++ % std::size(kSeriesColors)];
+    series.points.emplace_back(0.0, 0.0);
+    for (const PrecisionRecall& s : m.curve) {
+      series.points.emplace_back(s.tau * 100.0, (precision ? s.precision : s.recall) * 100.0);
+    }
+    plot.series.push_back(std::move(series));
+  }
+  render::WriteImage(path.string(), DrawLinePlot(plot));
+}
+
+std::string MarkdownTables(const json& report) {
+  std::string md;
+  const json& merging = report["merging"];
+  // Table comparison.
+  md += "### Merging accuracy (Table comparison: RMS of the reference pairs)\n\n";
+  const std::pair<const char*, const char*> columns[] = {{"coarse", "Baseline: Coarse"},
+                                                         {"similarity_icp", "Knapitsch et al."},
+                                                         {"point_to_plane_icp", "Schöps et al."},
+                                                         {"fine", "Ours: Fine"}};
+  md += "| Method |";
+  std::string rule = "|---|";
+  for (const auto& [key, label] : columns) {
+    md += fmt::format(" {} |", label);
+    rule += "---|";
+  }
+  md += "\n" + rule + "\n";
+  for (const auto& [row, key_rms, key_n] :
+       {std::tuple{"all", "rms", ""}, std::tuple{"indoor", "rms_indoor", "num_indoor"},
+        std::tuple{"outdoor", "rms_outdoor", "num_outdoor"}}) {
+    md += fmt::format("| {} |", row);
+    for (const auto& [key, label] : columns) {
+      if (!merging.contains(key)) {
+        md += " not measured |";
+        continue;
+      }
+      const json& m = merging[key];
+      const bool empty = std::string(key_n).empty() ? m["pairs"].empty() : m[key_n].get<int>() == 0;
+      md += empty ? " - |" : fmt::format(" {} |", Mm(m[key_rms].get<double>()));
+    }
+    md += "\n";
+  }
+  if (merging.contains("fine")) {
+    const json& f = merging["fine"];
+    md += fmt::format(
+        "\n{} reference pairs measured ({} indoor, {} outdoor), each in the nearest scan that has "
+        "a "
+        "laser point within {:.3g} cm of it; {} seen by no merged scan, {} not in the model.\n",
+        f["pairs"].size(), f["num_indoor"].get<int>(), f["num_outdoor"].get<int>(),
+        report["reference_radius"].get<double>() * 100.0, f["num_unseen"].get<int>(),
+        f["num_missing"].get<int>());
+  }
+  if (report.contains("fine_over_coarse")) {
+    md += fmt::format("\nFine / coarse: {:.3f}.\n", report["fine_over_coarse"].get<double>());
+  }
+  // Table omega.
+  if (report.contains("omega_sweep")) {
+    const json& sweep = report["omega_sweep"];
+    md += "\n### ω sweep (Table omega: RMS against lg(r_c), r_c = C_S(ω) / C_R)\n\n| lg(r_c) |";
+    std::string sep = "|---|", rms = "| RMS |", omega = "| ω |";
+    double best = std::numeric_limits<double>::infinity();
+    for (const json& e : sweep["entries"]) best = std::min(best, e["rms"].get<double>());
+    for (const json& e : sweep["entries"]) {
+      md += fmt::format(" {} |", e["lg_rc"].get<int>());
+      sep += "---|";
+      const double value = e["rms"].get<double>();
+      rms += value == best ? fmt::format(" **{}** |", Mm(value)) : fmt::format(" {} |", Mm(value));
+      omega += fmt::format(" {:.3g} |", e["omega"].get<double>());
+    }
+    md += "\n" + sep + "\n" + rms + "\n" + omega + "\n";
+    if (sweep.contains("adaptive")) {
+      const json& a = sweep["adaptive"];
+      md += fmt::format(
+          "\nAdaptive ω (Eq. cost, lg(r_c) = 0): {}, rank {} of {} ({}).\n",
+          Mm(a["rms"].get<double>()), a["rank"].get<int>(), sweep["entries"].size(),
+          a["within_best_two"].get<bool>() ? "within the best two" : "NOT within the best two");
+    }
+  }
+  // Table reconstruction.
+  if (report.contains("completeness")) {
+    const json& c = report["completeness"];
+    md += fmt::format(
+        "\n### Reconstruction (Table reconstruction: P(τ) | R(τ) | F(τ) in %, τ = {:.3g} cm)\n\n",
+        c["tau"].get<double>() * 100.0);
+    md += "| Method |";
+    std::string sep = "|---|", scans = "| # scans |", measures = "| Measures |";
+    for (const json& m : c["methods"]) {
+      md += fmt::format(" {} |", m["label"].get<std::string>());
+      sep += "---|";
+      scans +=
+          m["num_scans"].get<int>() < 0 ? " - |" : fmt::format(" {} |", m["num_scans"].get<int>());
+      measures += " P(τ) \\| R(τ) \\| F(τ) |";
+    }
+    md += "\n" + sep + "\n" + measures + "\n" + scans + "\n";
+    for (const char* region : {"all", "indoor", "outdoor"}) {
+      const std::string name =
+          std::string(region) == "all" ? "whole scene" : std::string(region) + " scene";
+      std::string line = "| " + name + " |";
+      bool any = false;
+      for (const json& m : c["methods"]) {
+        if (!m["measured"].get<bool>() || !m.contains(region)) {
+          line += " not measured |";
+          continue;
+        }
+        any = true;
+        const json& s = m[region];
+        line += fmt::format(" {} \\| {} \\| {} |", Pct(s["precision"].get<double>()),
+                            Pct(s["recall"].get<double>()), Pct(s["fscore"].get<double>()));
+      }
+      if (any) md += line + "\n";
+    }
+    md += "\n";
+    for (const json& m : c["methods"]) {
+      md += fmt::format("- {}: {}\n", m["label"].get<std::string>(), m["note"].get<std::string>());
+    }
+  }
+  // Poses.
+  if (report.contains("poses")) {
+    md += "\n### Pose errors against truth (after the best similarity of the camera centres)\n\n";
+    md += "| Result | cameras | position RMS | median | max | rotation mean | median | max |\n";
+    md += "|---|---|---|---|---|---|---|---|\n";
+    for (const auto& [key, e] : report["poses"].items()) {
+      md +=
+          fmt::format("| {} | {} | {} | {} | {} | {:.4f}° | {:.4f}° | {:.4f}° |\n", key,
+                      e["num_cameras"].get<int>(), Mm(e["position_rms"].get<double>()),
+                      Mm(e["position_median"].get<double>()), Mm(e["position_max"].get<double>()),
+                      e["rotation_mean_deg"].get<double>(), e["rotation_median_deg"].get<double>(),
+                      e["rotation_max_deg"].get<double>());
+    }
+    md += "\n| Result | scan | position | rotation | scale |\n|---|---|---|---|---|\n";
+    for (const auto& [key, e] : report["poses"].items()) {
+      for (const json& s : e["scans"]) {
+        md += fmt::format("| {} | {} | {} | {:.4f}° | {:.5f} |\n", key,
+                          s["name"].get<std::string>(), Mm(s["position"].get<double>()),
+                          s["rotation_deg"].get<double>(), s["scale"].get<double>());
+      }
+    }
+  }
+  return md;
+}
+
+}  // namespace
+
+StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options, bool force,
+                          EvalSummary* summary) {
+  options.Check();
+  StageSpec spec;
+  spec.name = "eval";
+  spec.parameters = options.ToJson();
+  spec.inputs = {"sparse", "scans", "coarse", "matches", "merged", "plan", "truth"};
+  spec.output = "eval";
+  return RunStage(workspace, spec, force, [&](const fs::path& staging) {
+    const EvalTruth truth = LoadEvalTruth(workspace);
+    const double tau =
+        options.tau > 0.0 ? options.tau : (truth.gt_spacing ? 2.0 * *truth.gt_spacing : 0.05);
+    const geom::Reconstruction sparse = geom::ReadColmapModel(workspace.sparse().string());
+    const geom::Reconstruction fine_model =
+        geom::ReadColmapModel((workspace.merged() / "sparse").string());
+    const ScanPoses fine_scans = ReadMergedScans(workspace);
+    const ScanPoses coarse_scans = ReadCoarseScans(workspace);
+
+    json report = {{"format", "scanmerge-eval-1"}};
+    std::vector<Method> methods = {{"coarse", "Baseline: Coarse", &sparse, coarse_scans}};
+    std::vector<MergeResult> results;
+    results.reserve(2 + options.omega_lg.size());
+    std::optional<MergeInputs> inputs;
+    if (options.baselines || options.omega_sweep) inputs = LoadMergeInputs(workspace);
+    if (options.baselines) {
+      const std::pair<MergeBaseline, Method> baselines[] = {
+          {MergeBaseline::kSimilarityIcp, {"similarity_icp", "Knapitsch et al.", nullptr, {}}},
+          {MergeBaseline::kPointToPlaneIcp, {"point_to_plane_icp", "Schöps et al.", nullptr, {}}}};
+      for (const auto& [baseline, method] : baselines) {
+        results.push_back(ComputeBaseline(*inputs, baseline, options.merge));
+        Method m = method;
+        m.model = &results.back().reconstruction;
+        m.scans = PosesOf(results.back());
+        methods.push_back(std::move(m));
+      }
+    }
+    methods.push_back({"fine", "Ours: Fine", &fine_model, fine_scans});
+    // The laser points of every scan the truth knows, in their own frames: which reference
+    // points each saw, and the clouds of the completeness.
+    std::map<std::string, std::vector<Eigen::Vector3f>> points_in_scan;
+    for (const ScanEntry& entry : ListScans(workspace)) {
+      if (truth.world_from_scan.count(entry.name)) {
+        points_in_scan[entry.name] = LoadScan(entry).points.xyz;
+      }
+    }
+    const double reference_radius = options.reference_radius > 0.0
+                                        ? options.reference_radius
+                                        : (truth.gt_spacing ? 2.0 * *truth.gt_spacing : 0.1);
+    const PairVisibility visibility =
+        ComputePairVisibility(truth, points_in_scan, reference_radius);
+    json merging = json::object();
+    for (const Method& m : methods) {
+      merging[m.key] =
+          AccuracyToJson(ComputeMergingAccuracy(*m.model, m.scans, truth, &visibility));
+    }
+    report["reference_radius"] = reference_radius;
+    report["merging"] = merging;
+    if (merging["coarse"]["rms"].get<double>() > 0.0) {
+      report["fine_over_coarse"] =
+          merging["fine"]["rms"].get<double>() / merging["coarse"]["rms"].get<double>();
+    }
+
+    if (options.omega_sweep) {
+      std::vector<SweepEntry> entries;
+      geom::Progress progress("eval: omega sweep", options.omega_lg.size());
+      for (int lg : options.omega_lg) {
+        MergeOptions m = options.merge;
+        m.solver.omega = -1.0;
+        m.solver.cost_ratio = std::pow(10.0, lg);
+        m.solver.show_progress = false;
+        const MergeResult r = ComputeMerge(*inputs, m);
+        entries.push_back(
+            {lg, r.summary.omega, r.summary.initial_cost_ratio, r.summary.num_iterations,
+             ComputeMergingAccuracy(r.reconstruction, PosesOf(r), truth, &visibility)});
+        progress.Add();
+      }
+      progress.Finish();
+      json sweep = {{"entries", json::array()}};
+      for (const SweepEntry& e : entries) {
+        sweep["entries"].push_back({{"lg_rc", e.lg},
+                                    {"omega", e.omega},
+                                    {"initial_cost_ratio", e.initial_cost_ratio},
+                                    {"iterations", e.iterations},
+                                    {"rms", e.accuracy.rms},
+                                    {"rms_indoor", e.accuracy.rms_indoor},
+                                    {"rms_outdoor", e.accuracy.rms_outdoor}});
+      }
+      for (const SweepEntry& e : entries) {
+        if (e.lg != 0) continue;
+        int rank = 1;
+        for (const SweepEntry& other : entries) rank += other.accuracy.rms < e.accuracy.rms;
+        sweep["adaptive"] = {{"lg_rc", 0},
+                             {"omega", e.omega},
+                             {"rms", e.accuracy.rms},
+                             {"rank", rank},
+                             {"within_best_two", rank <= 2}};
+      }
+      report["omega_sweep"] = sweep;
+    }
+
+    const PoseErrors image_poses = ComputePoseErrors(sparse, coarse_scans, truth);
+    const PoseErrors fine_poses = ComputePoseErrors(fine_model, fine_scans, truth);
+    report["poses"] = {{"image_only", PoseErrorsToJson(image_poses)},
+                       {"fine", PoseErrorsToJson(fine_poses)}};
+    if (truth.sfm_scale) {
+      report["scale"] = {{"true_sfm_per_metre", *truth.sfm_scale},
+                         {"merged_sfm_per_metre", fine_scans.front().second.scale}};
+    }
+
+    const std::vector<PlannedSet> planned = PlannedSets(workspace, fine_scans);
+    json planning = json::array();
+    for (const PlannedSet& p : planned) {
+      planning.push_back({{"t_c", p.t_c},
+                          {"label", p.label},
+                          {"num_scans", p.num_scans},
+                          {"scans", p.scans},
+                          {"measured", p.measured},
+                          {"note", p.note}});
+    }
+    report["planning"] = planning;
+
+    if (!truth.gt_dense.empty()) {
+      const std::vector<Eigen::Vector3f> gt = geom::ReadPlyPoints(truth.gt_dense.string()).xyz;
+      if (gt.empty()) throw Error(truth.gt_dense.string(), "", "empty ground-truth cloud");
+      std::map<std::string, geom::Sim3> world_from_scan;
+      for (const auto& [name, sim] : fine_scans) {
+        world_from_scan[name] = fine_poses.world_from_sfm * sim;
+      }
+      std::map<std::string, std::vector<Eigen::Vector3f>> laser;
+      for (const auto& [name, sim] : world_from_scan) {
+        auto it = points_in_scan.find(name);
+        if (it == points_in_scan.end()) {
+          throw Error(workspace.scans().string(), name, "merged scan not found");
+        }
+        std::vector<Eigen::Vector3f>& points = laser[name];
+        points.reserve(it->second.size());
+        for (const Eigen::Vector3f& p : it->second) {
+          points.push_back((sim * p.cast<double>()).cast<float>());
+        }
+      }
+      const std::vector<Eigen::Vector3f> fine_ground =
+          GroundSfmPoints(fine_model, truth, fine_poses.world_from_sfm);
+      auto ours = [&](const std::vector<std::string>& scans) {
+        std::vector<Eigen::Vector3f> cloud = fine_ground;
+        for (const std::string& name : scans) {
+          cloud.insert(cloud.end(), laser[name].begin(), laser[name].end());
+        }
+        return cloud;
+      };
+      std::vector<std::string> present;
+      for (const auto& [name, sim] : fine_scans) present.push_back(name);
+
+      std::vector<CompletenessMethod> cm;
+      cm.push_back({"image_only",
+                    "Image based",
+                    true,
+                    "SfM points without the aerial ones (sparse/), aligned by the cameras",
+                    {},
+                    {},
+                    {},
+                    {},
+                    {}});
+      cm.push_back({"ours_present",
+                    "Ours (scans present)",
+                    true,
+                    fmt::format("the merged SfM points plus the laser points of the {} scans "
+                                "present (merged/)",
+                                present.size()),
+                    present,
+                    {},
+                    {},
+                    {},
+                    {}});
+      for (const PlannedSet& p : planned) {
+        cm.push_back({"ours_tc_" + p.label,
+                      "Ours (t_c=" + p.label + ")",
+                      p.measured,
+                      p.note,
+                      p.scans,
+                      {},
+                      {},
+                      {},
+                      {}});
+      }
+      CloudDistancesOptions distance_options;
+      distance_options.voxel_size = tau / 2;
+      distance_options.threads = options.threads;
+      const std::vector<double> taus = CurveThresholds(4 * tau, options.curve_points);
+      const std::vector<Eigen::Vector3f> image_cloud =
+          GroundSfmPoints(sparse, truth, image_poses.world_from_sfm);
+      std::optional<std::vector<uint8_t>> indoor, outdoor;
+      size_t gt_points = 0;
+      geom::Progress progress("eval: completeness", cm.size());
+      for (CompletenessMethod& m : cm) {
+        if (!m.measured) {
+          progress.Add();
+          continue;
+        }
+        const CloudDistances d = ComputeCloudDistances(
+            m.key == "image_only" ? image_cloud : ours(m.scans), gt, distance_options);
+        gt_points = d.ground_truth.size();
+        if (!indoor && !truth.mesh.empty()) {
+          // The downsampled ground truth is the same for every method: label it once.
+          indoor = LabelIndoor(d.ground_truth, truth.mesh, truth.faces, tau / 2);
+          outdoor = *indoor;
+          for (uint8_t& flag : *outdoor) flag = !flag;
+        }
+        m.all = ScoreAt(d, tau);
+        if (indoor) {
+          m.indoor = ScoreAt(d, tau, &*indoor);
+          m.outdoor = ScoreAt(d, tau, &*outdoor);
+        }
+        m.curve = ScoreCurve(d, taus);
+        if (m.key == "ours_present") {
+          const std::string comment = "scanmerge eval: the fine merge (SfM points + laser points)";
+          WriteErrorPly(staging / "precision_fine.ply", d.reconstruction, d.reconstruction_to_gt,
+                        tau, comment + ", reconstruction -> ground truth");
+          WriteErrorPly(staging / "recall_fine.ply", d.ground_truth, d.gt_to_reconstruction, tau,
+                        comment + ", ground truth -> reconstruction");
+        }
+        progress.Add();
+      }
+      progress.Finish();
+      json list = json::array();
+      for (const CompletenessMethod& m : cm) {
+        int num_scans = static_cast<int>(m.scans.size());
+        if (m.key == "image_only") num_scans = 0;
+        for (const PlannedSet& p : planned) {
+          if (m.key == "ours_tc_" + p.label) num_scans = p.num_scans;
+        }
+        json entry = {{"key", m.key},   {"label", m.label}, {"measured", m.measured},
+                      {"note", m.note}, {"scans", m.scans}, {"num_scans", num_scans}};
+        if (m.measured) {
+          entry["all"] = PrToJson(m.all);
+          if (indoor) {
+            entry["indoor"] = PrToJson(m.indoor);
+            entry["outdoor"] = PrToJson(m.outdoor);
+          }
+          json curve = json::array();
+          for (const PrecisionRecall& s : m.curve) curve.push_back(PrToJson(s));
+          entry["curve"] = curve;
+        }
+        list.push_back(entry);
+      }
+      report["completeness"] = {
+          {"tau", tau},
+          {"tau_rule", options.tau > 0.0  ? "given"
+                       : truth.gt_spacing ? "twice the ground truth's sample spacing"
+                                          : "default 5 cm"},
+          {"voxel_size", tau / 2},
+          {"gt_points", gt_points},
+          {"methods", list}};
+      WriteCurvePlot(staging / "precision.png", cm, 4 * tau, true);
+      WriteCurvePlot(staging / "recall.png", cm, 4 * tau, false);
+    }
+
+    EvalSummary s;
+    s.tables = MarkdownTables(report);
+    s.markdown = "# scanmerge evaluation\n\nWorkspace: `" + workspace.root().string() +
+                 "`. Keys of report.json: docs/eval_report.md.\n\n" + s.tables;
+    s.report = std::move(report);
+    WriteJsonFile(staging / "report.json", s.report);
+    geom::WriteFileAtomic((staging / "report.md").string(), s.markdown);
+    if (summary != nullptr) *summary = std::move(s);
+  });
+}
+
+}  // namespace scanmerge::pipeline

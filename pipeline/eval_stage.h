@@ -1,0 +1,212 @@
+// `scanmerge eval`: the paper's evaluation (Sec. IV) against truth/ (written by `scanmerge sim`):
+//
+// - Merging RMS, the paper's Quantitative Measure: for each reference pair (an SfM point and the
+//   true surface point it belongs to), the distance in metres between the merged SfM point mapped
+//   into the nearest scan's frame (sfm_from_scan^-1, the scan frame is metric) and that scan's view
+//   of the true point (scan_from_world * world). For the coarse registration (coarse/), the fine
+//   merge (merged/) and both baselines (Table comparison).
+// - The ω sweep (Table omega): lg(r_c) = -3..3 with r_c = C_S(ω) / C_R, one ComputeMerge each.
+// - Completeness (Table reconstruction): precision, recall and F-score at τ
+// (pipeline/completeness.h)
+//   of the image-only result (the SfM points without the aerial ones) and of ours (those plus the
+//   laser points), with the scans planned at t_c = 1/16, 1/8, 1/4 where they are in the workspace.
+//   Both are brought into the world frame by the best similarity of their camera centres to the
+//   true ones, as Tanks and Temples aligns a reconstruction by its trajectory.
+// - Pose errors of cameras (after that similarity) and of scans against truth.
+//
+// Outputs (eval/, through RunStage): report.json (keys in docs/eval_report.md), report.md (the
+// tables in the paper's layout), precision.png and recall.png (curves over τ), precision_fine.ply
+// and recall_fine.ply (Tanks-and-Temples-style error colours).
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+#include "geom/point_cloud.h"
+#include "geom/reconstruction.h"
+#include "geom/rigid3.h"
+#include "pipeline/completeness.h"
+#include "pipeline/merge_stage.h"
+#include "pipeline/stage.h"
+#include "pipeline/workspace.h"
+#include "render/image.h"
+
+namespace scanmerge::pipeline {
+
+// ---------------------------------------------------------------------------------------------
+// Truth.
+
+struct ReferencePair {
+  uint64_t point3D_id = 0;
+  Eigen::Vector3d world = Eigen::Vector3d::Zero();  // the true surface point
+  bool indoor = false;
+};
+
+struct TrueCamera {
+  geom::Rigid3 cam_from_world;
+  bool aerial = false;
+  bool indoor = false;
+};
+
+struct EvalTruth {
+  std::vector<ReferencePair> reference_pairs;           // truth/reference_pairs.json
+  std::map<std::string, geom::Rigid3> world_from_scan;  // truth/scans.json (may be empty)
+  std::map<std::string, TrueCamera> cameras;            // truth/cameras.json, by image name
+  std::optional<double> sfm_scale;   // truth/sfm_error.json: SfM units per metre, without drift
+  std::optional<double> gt_spacing;  // truth/world.json: the dense cloud's sample spacing (m)
+  std::filesystem::path gt_dense;    // truth/gt_dense.ply; empty when absent
+  std::filesystem::path mesh;        // truth/mesh.ply and truth/faces.csv (indoor labels); empty
+  std::filesystem::path faces;       //   when either is absent
+};
+
+// Reads truth/. Throws scanmerge::Error naming the file and key when truth/ or
+// reference_pairs.json or cameras.json is missing, or any file is malformed.
+EvalTruth LoadEvalTruth(const Workspace& workspace);
+
+// ---------------------------------------------------------------------------------------------
+// Merging accuracy (the paper's Quantitative Measure).
+
+using ScanPoses = std::vector<std::pair<std::string, geom::Sim3>>;  // name, sfm_from_scan
+
+struct PairError {
+  uint64_t point3D_id = 0;
+  bool indoor = false;
+  std::string scan;    // the scan it was measured in: the nearest (true origin) of those given
+  double error = 0.0;  // metres, in that scan's frame
+};
+
+struct MergingAccuracy {
+  double rms = 0.0;  // metres; 0 when no pair was measured
+  double rms_indoor = 0.0;
+  double rms_outdoor = 0.0;
+  int num_indoor = 0;
+  int num_outdoor = 0;
+  int num_missing = 0;  // reference points the model lacks
+  int num_unseen = 0;   // reference points no given scan saw (no laser point to compare with)
+  std::vector<PairError> pairs;
+};
+
+// Which scans saw each reference point: per scan, one flag per truth.reference_pairs entry, set
+// when one of the scan's laser points (points_in_scan, its own frame) lies within `radius` metres
+// of the true point seen from the scan's true pose. A pair has a laser point only there, as the
+// paper picks its pairs on both clouds. Throws scanmerge::Error for a scan truth/scans.json lacks.
+using PairVisibility = std::map<std::string, std::vector<uint8_t>>;
+PairVisibility ComputePairVisibility(
+    const EvalTruth& truth,
+    const std::map<std::string, std::vector<Eigen::Vector3f>>& points_in_scan, double radius);
+
+// Each pair is measured in the nearest (by true origin) of the given scans that saw it (every scan
+// when `visibility` is null); a pair no given scan saw counts in num_unseen. Throws
+// scanmerge::Error when `sfm_from_scan` is empty or names a scan truth/scans.json lacks.
+MergingAccuracy ComputeMergingAccuracy(const geom::Reconstruction& model,
+                                       const ScanPoses& sfm_from_scan, const EvalTruth& truth,
+                                       const PairVisibility* visibility = nullptr);
+
+// ---------------------------------------------------------------------------------------------
+// Pose errors.
+
+struct ScanPoseError {
+  std::string name;
+  double position = 0.0;      // metres
+  double rotation_deg = 0.0;  // degrees
+  double scale = 1.0;         // of the estimated world_from_scan; 1 is right
+};
+
+struct PoseErrors {
+  // The best similarity of the model's camera centres onto the true ones (Umeyama).
+  geom::Sim3 world_from_sfm;
+  int num_cameras = 0;
+  double position_rms = 0.0;  // metres, camera centres after world_from_sfm
+  double position_median = 0.0;
+  double position_max = 0.0;
+  double rotation_mean_deg = 0.0;
+  double rotation_median_deg = 0.0;
+  double rotation_max_deg = 0.0;
+  std::vector<ScanPoseError> scans;  // world_from_sfm * sfm_from_scan against the truth
+};
+
+// Cameras are matched by image name. Throws scanmerge::Error (naming truth/cameras.json) when fewer
+// than 3 cameras match or their centres do not fix a similarity.
+PoseErrors ComputePoseErrors(const geom::Reconstruction& model, const ScanPoses& sfm_from_scan,
+                             const EvalTruth& truth);
+
+// ---------------------------------------------------------------------------------------------
+// Completeness.
+
+// The SfM points without the aerial ones (the paper removes them: there is no airborne laser
+// data): points none of whose observations is from a ground image, by the truth's aerial flags.
+std::vector<Eigen::Vector3f> GroundSfmPoints(const geom::Reconstruction& model,
+                                             const EvalTruth& truth,
+                                             const geom::Sim3& world_from_sfm);
+
+// One flag per point: indoor by the label (truth/faces.csv) of the nearest sample of the true mesh
+// (every face sampled at `spacing` or finer). Throws scanmerge::Error for malformed files.
+std::vector<uint8_t> LabelIndoor(std::span<const Eigen::Vector3f> points,
+                                 const std::filesystem::path& mesh_path,
+                                 const std::filesystem::path& faces_path, double spacing);
+
+// ---------------------------------------------------------------------------------------------
+// Plots.
+
+struct PlotSeries {
+  std::string label;
+  geom::Rgb8 color = {0, 0, 0};
+  std::vector<Eigen::Vector2d> points;  // (x, y) in data units
+};
+
+struct LinePlot {
+  std::string title;
+  std::string x_label;
+  std::string y_label;
+  double x_min = 0.0, x_max = 1.0, y_min = 0.0, y_max = 1.0;
+  int width = 640, height = 420;
+  std::vector<PlotSeries> series;
+};
+
+// A white canvas with the axes, ticks and their values, the title and axis labels, one polyline per
+// series and a legend with each series' colour. Text uses a built-in 5x7 font (upper case, digits,
+// a few signs; lower case is drawn as upper case). Throws scanmerge::Error for an empty range or a
+// canvas under 200 x 150.
+render::Image<geom::Rgb8> DrawLinePlot(const LinePlot& plot);
+
+// ---------------------------------------------------------------------------------------------
+// The stage.
+
+struct EvalOptions {
+  // Completeness threshold in metres; 0: twice the ground truth's sample spacing (a perfect
+  // surface point then lies well within τ of a GT sample), 5 cm without one.
+  double tau = 0.0;
+  // A scan saw a reference point when a laser point lies this close to it (metres); 0: twice the
+  // ground truth's sample spacing, 10 cm without one.
+  double reference_radius = 0.0;
+  int curve_points = 40;                                 // thresholds over (0, 4 τ] for the curves
+  bool baselines = true;                                 // the two ICP baselines (ComputeBaseline)
+  bool omega_sweep = true;                               // Table omega
+  std::vector<int> omega_lg = {-3, -2, -1, 0, 1, 2, 3};  // lg(r_c)
+  MergeOptions merge;                                    // for the sweep and the baselines
+  int threads = 2;
+  void Check() const;
+  nlohmann::json ToJson() const;
+};
+
+struct EvalSummary {
+  nlohmann::json report;  // eval/report.json
+  std::string markdown;   // eval/report.md
+  std::string tables;     // what the stage prints: the tables in plain text
+};
+
+// Computes everything and writes eval/ (RunStage). Reads merged/ for the fine result, coarse/ for
+// the coarse one, and LoadMergeInputs for the sweep and the baselines when they are on. Throws
+// scanmerge::Error naming the file for missing or malformed inputs.
+StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options, bool force,
+                          EvalSummary* summary = nullptr);
+
+}  // namespace scanmerge::pipeline

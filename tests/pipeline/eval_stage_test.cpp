@@ -1,0 +1,509 @@
+#include "pipeline/eval_stage.h"
+
+#include <cmath>
+#include <filesystem>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "geom/colmap_io.h"
+#include "geom/error.h"
+#include "geom/ply.h"
+#include "pipeline/correspondences.h"
+#include "pipeline/json_io.h"
+#include "render/image_io.h"
+#include "test_util.h"
+
+namespace scanmerge::pipeline {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using testing::ScopedTempDir;
+using testing::WriteText;
+
+// A hand-made workspace with known answers. The true world holds a 4 m x 4 m ground plane sampled
+// every 5 cm (the dense ground truth), split at x = 2 m into an outdoor half and an indoor half
+// (truth/mesh.ply + faces.csv). The SfM frame is sfm_from_world = {s = 2, 0.5 rad about z, t}.
+// Scan A (outdoor) sees the whole outdoor half; scan B (indoor) the quarter y < 1 m of the indoor
+// half. Four reference points lie on the plane at grid points, two near each scan, and one aerial
+// point (seen by the aerial image only) floats 30 m up.
+//
+// Fine (merged/): both scans exact, reference point 1 lifted 0.4 SfM units = 0.2 m off the plane.
+// Coarse (coarse/): scan A's translation off by 0.6 SfM units = 0.3 m, scan B exact, the model
+// exact.
+class EvalStageTest : public ::testing::Test {
+ protected:
+  static constexpr double kScale = 2.0;
+  static constexpr int kGrid = 80;  // 80 x 80 points, 5 cm apart
+
+  void SetUp() override {
+    root_ = temp_.path() / "ws";
+    fs::create_directories(root_);
+    for (const char* folder : {"truth", "scans", "coarse", "merged", "plan", "sparse"}) {
+      fs::create_directories(root_ / folder);
+    }
+    sfm_from_world_ =
+        geom::Sim3(kScale, Eigen::Quaterniond(Eigen::AngleAxisd(0.5, Eigen::Vector3d::UnitZ())),
+                   Eigen::Vector3d(1, 2, 3));
+    world_from_a_ =
+        geom::Rigid3(Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ())),
+                     Eigen::Vector3d(1, 2, 1.5));
+    world_from_b_ =
+        geom::Rigid3(Eigen::Quaterniond(Eigen::AngleAxisd(-1.1, Eigen::Vector3d::UnitZ())),
+                     Eigen::Vector3d(3, 0.5, 1.5));
+    references_ = {{1, GridPoint(10, 20), false},
+                   {2, GridPoint(30, 60), false},
+                   {3, GridPoint(50, 4), true},
+                   {4, GridPoint(70, 14), true}};
+    WriteTruth();
+    WriteModels();
+    WriteScans();
+    WriteRegistrations();
+  }
+
+  static Eigen::Vector3d GridPoint(int i, int j) {
+    return {0.025 + 0.05 * i, 0.025 + 0.05 * j, 0.0};
+  }
+
+  void WriteTruth() {
+    const fs::path truth = root_ / "truth";
+    json pairs = json::array();
+    for (const ReferencePair& p : references_) {
+      pairs.push_back({{"point3D_id", p.point3D_id},
+                       {"world", {p.world.x(), p.world.y(), p.world.z()}},
+                       {"indoor", p.indoor}});
+    }
+    WriteJsonFile(truth / "reference_pairs.json", pairs);
+    WriteJsonFile(truth / "scans.json",
+                  {{"A", {{"station", 1}, {"world_from_scan", RigidToJson(world_from_a_)}}},
+                   {"B", {{"station", 0}, {"world_from_scan", RigidToJson(world_from_b_)}}}});
+    WriteJsonFile(truth / "sfm_error.json", {{"sfm_from_world", Sim3ToJson(sfm_from_world_)}});
+    json cameras = json::array();
+    for (size_t i = 0; i < kCentres.size(); ++i) {
+      cameras.push_back({{"name", ImageName(i)},
+                         {"station", i == 3 ? -1 : static_cast<int>(i)},
+                         {"aerial", i == 3},
+                         {"indoor", false},
+                         {"flight_path", -1},
+                         {"cam_from_world", RigidToJson(TrueCamera(i))}});
+    }
+    WriteJsonFile(truth / "cameras.json", cameras);
+    geom::PointCloud gt;
+    for (int j = 0; j < kGrid; ++j) {
+      for (int i = 0; i < kGrid; ++i) gt.xyz.push_back(GridPoint(i, j).cast<float>());
+    }
+    geom::WritePly((truth / "gt_dense.ply").string(), gt);
+    geom::Mesh mesh;
+    mesh.vertices = {{0, 0, 0}, {2, 0, 0}, {2, 4, 0}, {0, 4, 0}, {4, 0, 0}, {4, 4, 0}};
+    mesh.triangles = {{0, 1, 2}, {0, 2, 3}, {1, 4, 5}, {1, 5, 2}};
+    geom::WritePly((truth / "mesh.ply").string(), mesh);
+    WriteText((truth / "faces.csv").string(),
+              "face,material,low_texture,complex,indoor,area\n0,stone,0,0,0,4\n1,stone,0,0,0,4\n"
+              "2,wood,1,1,1,4\n3,wood,1,1,1,4\n");
+  }
+
+  static std::string ImageName(size_t i) { return "img" + std::to_string(i) + ".png"; }
+
+  inline static const std::vector<Eigen::Vector3d> kCentres = {
+      {0.5, -2, 1.6}, {3.5, -2, 1.7}, {2, 6, 1.5}, {2, 2, 30}};
+
+  static geom::Rigid3 TrueCamera(size_t i) {
+    const Eigen::Quaterniond q(Eigen::AngleAxisd(0.4 + 0.7 * i, Eigen::Vector3d(1, 0.2, 0.1)));
+    return geom::Rigid3(q, -(q * kCentres[i]));
+  }
+
+  // The SfM model: ground images 0..2 see the reference points, the aerial image 3 sees point 5.
+  geom::Reconstruction Model(const Eigen::Vector3d& lift_point1) const {
+    geom::Reconstruction model;
+    model.cameras.Add(1, geom::Camera::Pinhole(1, 640, 480, 500, 500, 320, 240));
+    for (size_t i = 0; i < kCentres.size(); ++i) {
+      geom::Image image;
+      image.image_id = static_cast<uint32_t>(i + 1);
+      image.camera_id = 1;
+      image.name = ImageName(i);
+      image.cam_from_world = sfm_from_world_.TransformPose(TrueCamera(i));
+      model.images.Add(image.image_id, image);
+    }
+    auto add = [&](uint64_t id, const Eigen::Vector3d& sfm, std::vector<uint32_t> image_ids) {
+      geom::Point3D point;
+      point.point3D_id = id;
+      point.xyz = sfm;
+      for (uint32_t image_id : image_ids) {
+        geom::Image* image = model.images.Find(image_id);
+        point.track.push_back({image_id, static_cast<uint32_t>(image->points2D.size())});
+        geom::Point2D p2;
+        p2.xy = {100.0 + id, 200.0};
+        p2.point3D_id = id;
+        image->points2D.push_back(p2);
+      }
+      model.points3D.Add(id, point);
+    };
+    for (const ReferencePair& p : references_) {
+      const Eigen::Vector3d lift = p.point3D_id == 1 ? lift_point1 : Eigen::Vector3d::Zero();
+      add(p.point3D_id, sfm_from_world_ * p.world + lift, {1, 2, 3});
+    }
+    add(5, sfm_from_world_ * Eigen::Vector3d(2, 2, 30), {4});
+    return model;
+  }
+
+  void WriteModels() {
+    geom::WriteColmapBinary(Model(Eigen::Vector3d::Zero()), (root_ / "sparse").string());
+    geom::WriteColmapBinary(Model(Eigen::Vector3d(0, 0, 0.4)),
+                            (root_ / "merged" / "sparse").string());
+  }
+
+  void WriteScans() {
+    geom::PointCloud a, b;
+    const geom::Rigid3 a_from_world = world_from_a_.Inverse();
+    const geom::Rigid3 b_from_world = world_from_b_.Inverse();
+    for (int j = 0; j < kGrid; ++j) {
+      for (int i = 0; i < kGrid; ++i) {
+        if (i < kGrid / 2) a.xyz.push_back((a_from_world * GridPoint(i, j)).cast<float>());
+        if (i >= kGrid / 2 && j < kGrid / 4) {
+          b.xyz.push_back((b_from_world * GridPoint(i, j)).cast<float>());
+        }
+      }
+    }
+    geom::WritePly((root_ / "scans" / "A.ply").string(), a);
+    geom::WritePly((root_ / "scans" / "B.ply").string(), b);
+    WriteJsonFile(root_ / "scans" / "A.json", {{"format", "scanmerge-scan-1"}, {"station", 1}});
+    WriteJsonFile(root_ / "scans" / "B.json", {{"format", "scanmerge-scan-1"}, {"station", 0}});
+  }
+
+  geom::Sim3 Exact(const geom::Rigid3& world_from_scan) const {
+    return sfm_from_world_ * geom::Sim3(world_from_scan);
+  }
+
+  void WriteRegistrations() {
+    json scans = json::array();
+    for (const auto& [name, world_from_scan] :
+         {std::pair{"A", world_from_a_}, std::pair{"B", world_from_b_}}) {
+      scans.push_back({{"name", name}, {"sfm_from_scan", Sim3ToJson(Exact(world_from_scan))}});
+      CoarseRegistration coarse;
+      coarse.scan = name;
+      coarse.status = CoarseStatus::kRegistered;
+      coarse.sfm_from_scan = Exact(world_from_scan);
+      if (std::string(name) == "A") coarse.sfm_from_scan.translation += Eigen::Vector3d(0, 0.6, 0);
+      WriteCoarseRegistration(root_ / "coarse" / (std::string(name) + ".json"), coarse);
+    }
+    WriteJsonFile(
+        root_ / "merged" / "scans.json",
+        {{"format", "scanmerge-merged-1"},
+         {"scale", kScale},
+         {"scans", scans},
+         {"metric_from_sfm", Sim3ToJson(geom::Sim3(1 / kScale, Eigen::Quaterniond::Identity(),
+                                                   Eigen::Vector3d::Zero()))}});
+    WriteText((root_ / "plan" / "coverage.csv").string(),
+              "coverage_threshold,scans\n0.0625,1\n0.125,2\n0.25,3\n0.5,3\n");
+    // The plan: the station of image 0 (scan B) first, then image 1's (scan A), then image 2's,
+    // which has no scan.
+    json selected = json::array();
+    for (int k = 0; k < 3; ++k) {
+      selected.push_back({{"order", k + 1}, {"images", json::array({ImageName(k)})}});
+    }
+    WriteJsonFile(root_ / "plan" / "stations.json",
+                  {{"format", "scanmerge-plan-1"}, {"selected", selected}});
+  }
+
+  EvalOptions Options() const {
+    EvalOptions options;
+    // Under the 5 cm grid spacing: only exactly covered ground-truth points count.
+    options.tau = 0.04;
+    options.baselines = false;
+    options.omega_sweep = false;
+    options.threads = 2;
+    return options;
+  }
+
+  ScopedTempDir temp_;
+  fs::path root_;
+  geom::Sim3 sfm_from_world_;
+  geom::Rigid3 world_from_a_, world_from_b_;
+  std::vector<ReferencePair> references_;
+};
+
+TEST_F(EvalStageTest, MergingAccuracyKnownAnswers) {
+  const Workspace workspace(root_);
+  const EvalTruth truth = LoadEvalTruth(workspace);
+  ASSERT_EQ(truth.reference_pairs.size(), 4u);
+  ASSERT_TRUE(truth.sfm_scale.has_value());
+  EXPECT_DOUBLE_EQ(*truth.sfm_scale, kScale);
+  const geom::Reconstruction fine = geom::ReadColmapModel((root_ / "merged" / "sparse").string());
+  const ScanPoses exact = {{"A", Exact(world_from_a_)}, {"B", Exact(world_from_b_)}};
+  const MergingAccuracy a = ComputeMergingAccuracy(fine, exact, truth);
+  ASSERT_EQ(a.pairs.size(), 4u);
+  EXPECT_EQ(a.pairs[0].scan, "A");
+  EXPECT_EQ(a.pairs[1].scan, "A");
+  EXPECT_EQ(a.pairs[2].scan, "B");
+  EXPECT_EQ(a.pairs[3].scan, "B");
+  EXPECT_NEAR(a.pairs[0].error, 0.2, 1e-9);  // 0.4 SfM units at 2 units per metre
+  EXPECT_NEAR(a.rms, 0.1, 1e-9);             // sqrt(0.2^2 / 4)
+  EXPECT_NEAR(a.rms_outdoor, 0.2 / std::sqrt(2.0), 1e-9);
+  EXPECT_NEAR(a.rms_indoor, 0.0, 1e-9);
+  EXPECT_EQ(a.num_indoor, 2);
+  EXPECT_EQ(a.num_outdoor, 2);
+
+  // With only scan B, every pair is measured in B: the same points, the same answer (the scans
+  // are exact), but all named B.
+  const MergingAccuracy only_b = ComputeMergingAccuracy(fine, {{"B", Exact(world_from_b_)}}, truth);
+  for (const PairError& p : only_b.pairs) EXPECT_EQ(p.scan, "B");
+  EXPECT_NEAR(only_b.rms, 0.1, 1e-9);
+
+  // A reference point the model lacks is counted, not measured.
+  geom::Reconstruction partial = fine;
+  geom::Reconstruction without;
+  without.cameras = partial.cameras;
+  for (const geom::Point3D& p : partial.points3D) {
+    if (p.point3D_id != 1) without.points3D.Add(p.point3D_id, p);
+  }
+  const MergingAccuracy missing = ComputeMergingAccuracy(without, exact, truth);
+  EXPECT_EQ(missing.num_missing, 1);
+  EXPECT_NEAR(missing.rms, 0.0, 1e-9);
+
+  // Measured only where a scan has a laser point: the scans' own points (A: the outdoor half,
+  // B: a quarter of the indoor half) saw pairs 1, 2 (A) and 3, 4 (B).
+  std::map<std::string, std::vector<Eigen::Vector3f>> points;
+  for (const char* name : {"A", "B"}) {
+    points[name] =
+        geom::ReadPlyPoints((root_ / "scans" / (std::string(name) + ".ply")).string()).xyz;
+  }
+  const PairVisibility visibility = ComputePairVisibility(truth, points, 0.01);
+  EXPECT_EQ(visibility.at("A"), (std::vector<uint8_t>{1, 1, 0, 0}));
+  EXPECT_EQ(visibility.at("B"), (std::vector<uint8_t>{0, 0, 1, 1}));
+  const MergingAccuracy seen_by_b =
+      ComputeMergingAccuracy(fine, {{"B", Exact(world_from_b_)}}, truth, &visibility);
+  EXPECT_EQ(seen_by_b.num_unseen, 2);
+  ASSERT_EQ(seen_by_b.pairs.size(), 2u);
+  EXPECT_NEAR(seen_by_b.rms, 0.0, 1e-9);
+  const MergingAccuracy seen = ComputeMergingAccuracy(fine, exact, truth, &visibility);
+  EXPECT_EQ(seen.num_unseen, 0);
+  EXPECT_NEAR(seen.rms, 0.1, 1e-9);
+  EXPECT_THROW(ComputePairVisibility(truth, {{"C", {}}}, 0.01), Error);
+
+  EXPECT_THROW(ComputeMergingAccuracy(fine, {}, truth), Error);
+  EXPECT_THROW(ComputeMergingAccuracy(fine, {{"C", Exact(world_from_a_)}}, truth), Error);
+}
+
+TEST_F(EvalStageTest, PoseErrorsAfterTheBestSimilarity) {
+  const Workspace workspace(root_);
+  const EvalTruth truth = LoadEvalTruth(workspace);
+  const geom::Reconstruction sparse = geom::ReadColmapModel((root_ / "sparse").string());
+  geom::Sim3 shifted = Exact(world_from_a_);
+  shifted.translation += Eigen::Vector3d(0, 0.6, 0);
+  const PoseErrors e =
+      ComputePoseErrors(sparse, {{"A", shifted}, {"B", Exact(world_from_b_)}}, truth);
+  EXPECT_EQ(e.num_cameras, 4);
+  EXPECT_NEAR(e.world_from_sfm.scale, 1 / kScale, 1e-9);
+  EXPECT_NEAR(e.position_max, 0.0, 1e-9);
+  EXPECT_NEAR(e.rotation_max_deg, 0.0, 1e-6);
+  ASSERT_EQ(e.scans.size(), 2u);
+  EXPECT_NEAR(e.scans[0].position, 0.3, 1e-9);
+  EXPECT_NEAR(e.scans[0].rotation_deg, 0.0, 1e-6);
+  EXPECT_NEAR(e.scans[0].scale, 1.0, 1e-9);
+  EXPECT_NEAR(e.scans[1].position, 0.0, 1e-9);
+
+  // A camera 0.5 m off: the similarity spreads it, the RMS sees it.
+  geom::Reconstruction moved = sparse;
+  geom::Image* image = moved.images.Find(1);
+  image->cam_from_world.translation += image->cam_from_world.rotation * Eigen::Vector3d(1, 0, 0);
+  const PoseErrors m = ComputePoseErrors(moved, {{"B", Exact(world_from_b_)}}, truth);
+  EXPECT_GT(m.position_rms, 0.05);
+
+  geom::Reconstruction two;
+  two.cameras = sparse.cameras;
+  for (const geom::Image& im : sparse.images) {
+    if (im.image_id <= 2) two.images.Add(im.image_id, im);
+  }
+  EXPECT_THROW(ComputePoseErrors(two, {}, truth), Error);
+}
+
+TEST_F(EvalStageTest, StageWritesTheReportWithKnownValues) {
+  const Workspace workspace(root_);
+  EvalSummary summary;
+  ASSERT_EQ(RunEvalStage(workspace, Options(), false, &summary), StageOutcome::kRan);
+  for (const char* file : {"report.json", "report.md", "precision.png", "recall.png",
+                           "precision_fine.ply", "recall_fine.ply"}) {
+    EXPECT_TRUE(fs::exists(root_ / "eval" / file)) << file;
+  }
+  const json report = ReadJsonFile(root_ / "eval" / "report.json");
+  EXPECT_EQ(report, summary.report);
+  EXPECT_NEAR(report["merging"]["fine"]["rms"].get<double>(), 0.1, 1e-9);
+  EXPECT_EQ(report["merging"]["fine"]["num_unseen"].get<int>(), 0);
+  // Coarse: pairs 1 and 2 in scan A, 0.3 m off each: sqrt(2 * 0.09 / 4).
+  EXPECT_NEAR(report["merging"]["coarse"]["rms"].get<double>(), std::sqrt(0.045), 1e-9);
+  EXPECT_NEAR(report["fine_over_coarse"].get<double>(), 0.1 / std::sqrt(0.045), 1e-9);
+  EXPECT_FALSE(report["merging"].contains("similarity_icp"));
+  EXPECT_FALSE(report.contains("omega_sweep"));
+
+  const json& methods = report["completeness"]["methods"];
+  ASSERT_EQ(methods.size(), 5u);
+  auto method = [&](const std::string& key) -> const json& {
+    for (const json& m : methods) {
+      if (m["key"] == key) return m;
+    }
+    ADD_FAILURE() << key;
+    return methods[0];
+  };
+  constexpr double kGt = kGrid * kGrid;
+  // Image based: the four reference points, exact; the aerial point is left out, or precision
+  // would be 4/5.
+  const json& image = method("image_only");
+  EXPECT_DOUBLE_EQ(image["all"]["precision"].get<double>(), 1.0);
+  EXPECT_DOUBLE_EQ(image["all"]["recall"].get<double>(), 4 / kGt);
+  // Ours with both scans: A's half and B's quarter of the other half; the lifted point 1 is the
+  // one imprecise voxel.
+  const json& ours = method("ours_present");
+  EXPECT_DOUBLE_EQ(ours["all"]["recall"].get<double>(), (3200 + 800) / kGt);
+  EXPECT_DOUBLE_EQ(ours["all"]["precision"].get<double>(), 4000.0 / 4001.0);
+  EXPECT_DOUBLE_EQ(ours["outdoor"]["recall"].get<double>(), 1.0);
+  EXPECT_DOUBLE_EQ(ours["indoor"]["recall"].get<double>(), 0.25);
+  EXPECT_EQ(ours["indoor"]["num_ground_truth"].get<int>(), 3200);
+  // t_c = 1/16: scan B only (planned first), plus the SfM points: 800 + point 2.
+  const json& tc16 = method("ours_tc_1/16");
+  EXPECT_TRUE(tc16["measured"].get<bool>());
+  EXPECT_EQ(tc16["scans"], json::array({"B"}));
+  EXPECT_DOUBLE_EQ(tc16["all"]["recall"].get<double>(), 801 / kGt);
+  EXPECT_DOUBLE_EQ(tc16["all"]["precision"].get<double>(), 801.0 / 802.0);
+  const json& tc8 = method("ours_tc_1/8");
+  EXPECT_TRUE(tc8["measured"].get<bool>());
+  EXPECT_DOUBLE_EQ(tc8["all"]["fscore"].get<double>(), ours["all"]["fscore"].get<double>());
+  // t_c = 1/4 needs a third scan the workspace lacks.
+  const json& tc4 = method("ours_tc_1/4");
+  EXPECT_FALSE(tc4["measured"].get<bool>());
+  EXPECT_EQ(tc4["num_scans"].get<int>(), 3);
+  EXPECT_FALSE(tc4.contains("all"));
+  ASSERT_EQ(report["planning"].size(), 3u);
+  EXPECT_EQ(report["planning"][1]["num_scans"].get<int>(), 2);
+
+  // Poses: the sparse model is exact, scan A's coarse pose 0.3 m off; the fine scans exact.
+  EXPECT_NEAR(report["poses"]["image_only"]["position_max"].get<double>(), 0.0, 1e-9);
+  EXPECT_NEAR(report["poses"]["image_only"]["scans"][0]["position"].get<double>(), 0.3, 1e-9);
+  EXPECT_NEAR(report["poses"]["fine"]["scans"][0]["position"].get<double>(), 0.0, 1e-9);
+
+  // The tables, in the paper's layout, with the values above.
+  EXPECT_NE(summary.markdown.find("| Method | Baseline: Coarse | Knapitsch et al. |"),
+            std::string::npos);
+  EXPECT_NE(summary.tables.find("100.00 mm"), std::string::npos);  // fine RMS
+  EXPECT_NE(summary.tables.find("not measured"), std::string::npos);
+
+  // The error-coloured clouds: precision PLY holds the reconstruction's voxels with distances.
+  const geom::PlyData precision = geom::ReadPly((root_ / "eval" / "precision_fine.ply").string());
+  EXPECT_EQ(precision.points.size(), 4001u);
+  EXPECT_TRUE(precision.points.HasColors());
+  ASSERT_EQ(precision.scalars.size(), 1u);
+  EXPECT_EQ(precision.scalars[0].name, "distance");
+  int red = 0;
+  for (size_t i = 0; i < precision.points.size(); ++i) {
+    const bool far = precision.scalars[0].values[i] >= 0.04f;
+    red += far;
+    EXPECT_EQ(precision.points.rgb[i][0] == 220 && precision.points.rgb[i][1] == 30, far);
+  }
+  EXPECT_EQ(red, 1);
+
+  // Unchanged inputs: skipped.
+  EXPECT_EQ(RunEvalStage(workspace, Options(), false), StageOutcome::kSkipped);
+}
+
+TEST_F(EvalStageTest, BadInputNamesTheFileAndWritesNothing) {
+  const Workspace workspace(root_);
+  const fs::path pairs = root_ / "truth" / "reference_pairs.json";
+  WriteText(pairs.string(), R"([{"point3D_id": 1, "world": [0, "x", 0], "indoor": false}])");
+  try {
+    RunEvalStage(workspace, Options(), false);
+    FAIL() << "expected an Error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.file(), pairs.string());
+    EXPECT_EQ(e.where(), "[0].world[1]");
+  }
+  EXPECT_FALSE(fs::exists(root_ / "eval"));
+  WriteText(pairs.string(), R"([{"point3D_id": -4, "world": [0, 0, 0], "indoor": false}])");
+  EXPECT_THROW(RunEvalStage(workspace, Options(), false), Error);
+
+  fs::remove(pairs);
+  try {
+    RunEvalStage(workspace, Options(), false);
+    FAIL() << "expected an Error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.file(), pairs.string());
+  }
+  EXPECT_FALSE(fs::exists(root_ / "eval"));
+}
+
+TEST_F(EvalStageTest, MissingMergeAndMalformedPlanAreErrors) {
+  const Workspace workspace(root_);
+  const fs::path coverage = root_ / "plan" / "coverage.csv";
+  WriteText(coverage.string(), "coverage_threshold,scans\n0.125,two\n");
+  try {
+    RunEvalStage(workspace, Options(), false);
+    FAIL() << "expected an Error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.file(), coverage.string());
+    EXPECT_EQ(e.where(), "line 2");
+  }
+  fs::remove(coverage);  // no plan: evaluated without the t_c columns
+  fs::remove(root_ / "merged" / "scans.json");
+  try {
+    RunEvalStage(workspace, Options(), false);
+    FAIL() << "expected an Error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.file(), (root_ / "merged" / "scans.json").string());
+  }
+  EXPECT_FALSE(fs::exists(root_ / "eval"));
+}
+
+TEST_F(EvalStageTest, FacesCsvMustLabelEveryFace) {
+  const fs::path faces = root_ / "truth" / "faces.csv";
+  WriteText(faces.string(), "face,indoor\n0,0\n1,0\n2,1\n");
+  const std::vector<Eigen::Vector3f> points = {{1, 1, 0}, {3, 1, 0}};
+  EXPECT_THROW(LabelIndoor(points, root_ / "truth" / "mesh.ply", faces, 0.1), Error);
+  WriteText(faces.string(), "face,indoor\n0,0\n1,0\n2,1\n3,1\n");
+  const std::vector<uint8_t> labels = LabelIndoor(points, root_ / "truth" / "mesh.ply", faces, 0.1);
+  EXPECT_EQ(labels, (std::vector<uint8_t>{0, 1}));
+  WriteText(faces.string(), "face,indoor\n0,0\n1,0\n2,1\n9,1\n");
+  EXPECT_THROW(LabelIndoor(points, root_ / "truth" / "mesh.ply", faces, 0.1), Error);
+}
+
+TEST(LinePlot, DrawsAxesSeriesAndLegend) {
+  LinePlot plot;
+  plot.title = "Precision";
+  plot.x_label = "tau (cm)";
+  plot.y_label = "precision (%)";
+  plot.x_max = 10;
+  plot.y_max = 100;
+  plot.series.push_back({"ours", {200, 40, 40}, {{0, 0}, {5, 80}, {10, 100}}});
+  plot.series.push_back({"image based", {40, 110, 200}, {{0, 0}, {10, 50}}});
+  const render::Image<geom::Rgb8> image = DrawLinePlot(plot);
+  ASSERT_EQ(image.width, 640);
+  ASSERT_EQ(image.height, 420);
+  EXPECT_EQ(image(image.width - 1, 0), (geom::Rgb8{255, 255, 255}));
+  int red = 0, blue = 0, black = 0;
+  for (const geom::Rgb8& p : image.pixels) {
+    red += p == geom::Rgb8{200, 40, 40};
+    blue += p == geom::Rgb8{40, 110, 200};
+    black += p == geom::Rgb8{0, 0, 0};
+  }
+  EXPECT_GT(red, 500);  // the polyline and its legend sample
+  EXPECT_GT(blue, 500);
+  EXPECT_GT(black, 800);  // axes, ticks, text
+  // The x axis is drawn along the bottom of the plot area, the y axis along its left.
+  EXPECT_EQ(image(300, image.height - 46), (geom::Rgb8{0, 0, 0}));
+  EXPECT_EQ(image(70, 200), (geom::Rgb8{0, 0, 0}));
+  // The red curve passes through (5, 80): x = 70 + 0.5 * 550, y = 374 - 0.8 * 338.
+  const int x = 70 + 275, y = 374 - static_cast<int>(std::lround(0.8 * 338));
+  bool near = false;
+  for (int dy = -2; dy <= 2; ++dy) {
+    for (int dx = -2; dx <= 2; ++dx) near |= image(x + dx, y + dy) == geom::Rgb8{200, 40, 40};
+  }
+  EXPECT_TRUE(near);
+
+  LinePlot bad = plot;
+  bad.x_max = bad.x_min;
+  EXPECT_THROW(DrawLinePlot(bad), Error);
+  bad = plot;
+  bad.width = 100;
+  EXPECT_THROW(DrawLinePlot(bad), Error);
+}
+
+}  // namespace
+}  // namespace scanmerge::pipeline
