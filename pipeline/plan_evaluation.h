@@ -1,0 +1,73 @@
+// How good a plan is, on a synthetic world's truth (truth/mesh.ply, truth/faces.csv,
+// truth/cameras.json): the share of hard faces (low texture or complex structure) and of all faces
+// seen by some scan within range, for the planned stations and for random, uniform (farthest
+// point) and pure max-coverage selections of as many scans from the same potential locations
+// (issue 4's table). A face is seen from a station when the segment from the scanner (the
+// station's true camera centre) to the face's centre reaches it unoccluded, within the scanner's
+// range; the scanner's elevation limits are not modelled. The potential locations are SfM stations;
+// each maps to the world station its images were taken at (by image name in truth/cameras.json).
+#pragma once
+
+#include <filesystem>
+#include <span>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+#include "pipeline/workspace.h"
+
+namespace scanmerge::pipeline {
+
+struct PlanEvaluationOptions {
+  double min_range = 0.4;    // m, the simulated scanner's (sim/laser_scanner.h)
+  double max_range = 120.0;  // m
+  int random_trials = 20;    // the random baseline is the mean over this many draws
+  uint64_t seed = 1;
+
+  // Throws std::invalid_argument for ranges not 0 <= min < max (finite) and trials < 1.
+  void Check() const;
+};
+
+struct PlanEvaluationRow {
+  std::string method;  // "planned", "random", "uniform", "max-coverage"
+  int num_scans = 0;
+  double hard_share = 0.0;       // of the hard faces, seen by some scan
+  double all_share = 0.0;        // of all faces
+  double hard_area_share = 0.0;  // the same weighted by face area
+  double all_area_share = 0.0;
+  std::vector<int> world_stations;  // the picks (for random: the first draw)
+};
+
+struct PlanEvaluation {
+  int64_t num_faces = 0;
+  int64_t num_hard_faces = 0;
+  double area = 0.0;  // m2, world frame
+  double hard_area = 0.0;
+  std::vector<PlanEvaluationRow> rows;
+
+  std::string Table() const;
+  nlohmann::json ToJson() const;
+};
+
+// For each group of image names, the world station (truth/cameras.json "station") most of them
+// were taken at. Throws scanmerge::Error when the file is missing or malformed, or no image of a
+// group is a ground image there.
+std::vector<int> WorldStationsOfImages(const std::filesystem::path& truth_cameras,
+                                       const std::vector<std::vector<std::string>>& groups);
+
+// The world station ids of plan/stations.json's selected stations, in order (what `scanmerge
+// scan` scans at). Throws scanmerge::Error as above, or for a missing or malformed plan.
+std::vector<int> PlannedWorldStations(const Workspace& workspace);
+
+// The table: potential station positions (SfM frame), their images, F_i and the planned
+// selection, with the SfM mesh's facet areas for the max-coverage baseline.
+PlanEvaluation EvaluatePlan(const Workspace& workspace,
+                            std::span<const Eigen::Vector3d> potential_positions,
+                            const std::vector<std::vector<std::string>>& potential_images,
+                            std::span<const std::vector<int32_t>> facet_sets,
+                            std::span<const double> facet_areas, std::span<const int> planned,
+                            const PlanEvaluationOptions& options);
+
+}  // namespace scanmerge::pipeline
