@@ -1,5 +1,6 @@
 #include "app/commands.h"
 
+#include <cstdlib>
 #include <map>
 #include <stdexcept>
 #include <string>
@@ -25,6 +26,12 @@ std::map<std::string, RegisterFunction>& Groups() {
 }
 
 }  // namespace
+
+std::filesystem::path AssetsDir(const std::string& flag) {
+  if (!flag.empty()) return flag;
+  if (const char* env = std::getenv("SCANMERGE_ASSETS")) return env;
+  return SCANMERGE_ASSETS_DIR;
+}
 
 CommandGroup::CommandGroup(const char* key, RegisterFunction function) {
   if (!Groups().emplace(key, function).second) {

@@ -1,7 +1,9 @@
 // Subcommands register a callback here; main parses, then runs the one chosen.
 #pragma once
 
+#include <filesystem>
 #include <functional>
+#include <string>
 
 #include <CLI/CLI.hpp>
 
@@ -30,6 +32,10 @@ struct CommandGroup {
 // Registers every group, then a "not implemented yet" command for each pipeline stage that no group
 // registered.
 void RegisterCommands(CLI::App& app, CommandRegistry* registry);
+
+// Where the scene recipes live: `flag` (--assets) when given, else $SCANMERGE_ASSETS, else the
+// source tree the executable was built from.
+std::filesystem::path AssetsDir(const std::string& flag);
 void RegisterPendingStages(CLI::App& app, CommandRegistry* registry);  // stage_commands.cpp
 
 }  // namespace scanmerge::app

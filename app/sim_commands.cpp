@@ -1,6 +1,5 @@
-// `scanmerge sim` (a synthetic workspace with ground truth), `scanmerge scan` (laser scans
-// simulated in it) and `scanmerge demo` (the pipeline on the built-in scene, as far as it is
-// built).
+// `scanmerge sim` (a synthetic workspace with ground truth) and `scanmerge scan` (laser scans
+// simulated in it; `demo` is in run_command.cpp).
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -10,23 +9,13 @@
 
 #include "app/commands.h"
 #include "geom/error.h"
-#include "pipeline/mesh_stage.h"
 #include "pipeline/plan_evaluation.h"
-#include "pipeline/plan_stage.h"
 #include "sim/world.h"
 
 namespace scanmerge::app {
 namespace {
 
 namespace fs = std::filesystem;
-
-// Where the scene recipes live: --assets, else $SCANMERGE_ASSETS, else the source tree it was built
-// from.
-fs::path AssetsDir(const std::string& flag) {
-  if (!flag.empty()) return flag;
-  if (const char* env = std::getenv("SCANMERGE_ASSETS")) return env;
-  return SCANMERGE_ASSETS_DIR;
-}
 
 std::vector<int> ParseStationList(const std::string& text) {
   std::vector<int> ids;
@@ -119,41 +108,6 @@ void RegisterSimCommands(CLI::App& app, CommandRegistry* registry) {
     std::printf("\n");
     options.angular_step_deg = scan_args->step;
     sim::SimulateScans(scan_args->workspace, AssetsDir(scan_args->assets), options);
-    return 0;
-  });
-
-  struct DemoArgs {
-    std::string workspace, scale = "small", assets;
-  };
-  auto demo_args = std::make_shared<DemoArgs>();
-  CLI::App* demo = app.add_subcommand(
-      "demo", "run the pipeline on the built-in synthetic scene, as far as it is built");
-  demo->add_option("--workspace", demo_args->workspace, "new workspace folder")->required();
-  demo->add_option("--scale", demo_args->scale, "tiny, small or paper")->capture_default_str();
-  demo->add_option("--assets", demo_args->assets, "assets folder (default: the source tree's)");
-  registry->Add(demo, [demo_args] {
-    const fs::path ws = demo_args->workspace;
-    const fs::path assets = AssetsDir(demo_args->assets);
-    std::printf("demo 1/4: sim --scale %s\n", demo_args->scale.c_str());
-    sim::WorldOptions options;
-    options.scale = demo_args->scale;
-    options.assets_dir = assets;
-    PrintSummary(sim::SimulateWorkspace(options, ws), ws);
-    const pipeline::Workspace workspace(ws);
-    std::printf("demo 2/4: mesh\n");
-    std::printf("%s\n", pipeline::RunMeshStage(workspace, {}).Summary().c_str());
-    std::printf("demo 3/4: plan\n");
-    std::printf("%s\n", pipeline::RunPlanStage(workspace, {}).Summary().c_str());
-    sim::ScanSimulationOptions scans;
-    scans.stations = pipeline::PlannedWorldStations(workspace);
-    std::printf("demo 4/4: scan at the planned stations");
-    for (int id : scans.stations) std::printf(" %d", id);
-    std::printf("\n");
-    sim::SimulateScans(ws, assets, scans);
-    std::printf(
-        "demo: not built yet, so not run: synth, match, register, merge, eval, export.\n"
-        "demo: the workspace is %s (images/, sparse/, mesh/, plan/, scans/, truth/)\n",
-        ws.c_str());
     return 0;
   });
 }
