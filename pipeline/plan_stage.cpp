@@ -18,6 +18,8 @@
 #include "geom/ply.h"
 #include "pipeline/json_io.h"
 #include "render/camera_rays.h"
+#include "render/gltf_writer.h"
+#include "render/image_diff.h"
 #include "render/image_io.h"
 #include "render/ray_caster.h"
 
@@ -185,6 +187,43 @@ void DrawPlanMap(const fs::path& path, const geom::Reconstruction& model,
     canvas.Number(int(k + 1), int(x) + 14, int(y) - 16, 2, black);
   }
   render::WriteImage(path.string(), canvas.image());
+}
+
+// plan.glb: the SfM points and mesh with every potential station as a marker coloured by A_i
+// (blue low, red high) and the selected ones as larger white markers named by their order, for
+// Blender or any glTF viewer. Node extras carry what stations.json says of each.
+void WritePlanScene(const fs::path& path, const geom::Mesh& mesh, const geom::Reconstruction& model,
+                    const std::vector<PotentialStation>& stations,
+                    const std::vector<int>& selected) {
+  render::GltfSceneBuilder scene;
+  std::vector<Eigen::Vector3f> points;
+  std::vector<geom::Rgb8> colors;
+  for (const geom::Point3D& p : model.points3D) {
+    points.push_back(p.xyz.cast<float>());
+    colors.push_back(p.rgb);
+  }
+  if (!points.empty()) scene.AddPoints({"sfm_points"}, points, colors);
+  scene.AddMesh({"sfm_mesh"}, mesh, {180, 180, 180});
+  double max_score = 0.0;
+  for (const PotentialStation& s : stations) max_score = std::max(max_score, s.score);
+  const int potential = scene.AddGroup({"potential_stations"});
+  for (size_t i = 0; i < stations.size(); ++i) {
+    const PotentialStation& s = stations[i];
+    const render::GltfMarker marker{
+        fmt::format("potential_{}", i), s.position,
+        nlohmann::json{{"score", s.score}, {"indoor", s.indoor}, {"images", s.images.size()}}
+            .dump()};
+    scene.AddMarkers({marker.name, potential}, std::span(&marker, 1),
+                     render::HeatColor(max_score > 0.0 ? s.score / max_score : 0.0), 0.3);
+  }
+  std::vector<render::GltfMarker> planned;
+  for (size_t k = 0; k < selected.size(); ++k) {
+    const PotentialStation& s = stations[selected[k]];
+    planned.push_back({fmt::format("planned_{}_potential_{}", k + 1, selected[k]), s.position,
+                       nlohmann::json{{"order", k + 1}, {"indoor", s.indoor}}.dump()});
+  }
+  if (!planned.empty()) scene.AddMarkers({"planned_stations"}, planned, {255, 255, 255}, 0.6);
+  scene.WriteGlb(path.string());
 }
 
 }  // namespace
@@ -432,6 +471,7 @@ PlanStageSummary RunPlanStage(const Workspace& workspace, const PlanStageOptions
       csv += fmt::format("{},{}\n", p.coverage_threshold, p.num_scans);
     geom::WriteFileAtomic((out / "coverage.csv").string(), csv);
     DrawPlanMap(out / "plan.png", model, stations, summary.selected);
+    WritePlanScene(out / "plan.glb", mesh, model, stations, summary.selected);
 
     if (has_truth) {
       std::vector<Eigen::Vector3d> positions;

@@ -193,6 +193,15 @@ TEST(PlanStage, WritesThePlanAndMatchesThePlanner) {
   render::ReadImageSize((ws.plan() / "plan.png").string(), &width, &height);
   EXPECT_GT(width, 500);
   EXPECT_GT(height, 500);
+  // plan.glb: a binary glTF whose JSON chunk names the points, the mesh and every station.
+  const std::string glb = testing::ReadBytes((ws.plan() / "plan.glb").string());
+  ASSERT_GT(glb.size(), 20u);
+  EXPECT_EQ(glb.substr(0, 4), "glTF");
+  for (const std::string& name :
+       {std::string("sfm_points"), std::string("sfm_mesh"), std::string("potential_0"),
+        fmt::format("planned_1_potential_{}", summary.selected.front())}) {
+    EXPECT_NE(glb.find("\"" + name + "\""), std::string::npos) << name;
+  }
 
   EXPECT_EQ(RunPlanStage(ws, options).outcome, StageOutcome::kSkipped);
 }
