@@ -20,6 +20,29 @@ namespace {
 constexpr int kMaxCameraParams = 8;  // OpenCV, the longest model
 
 // E_R: a pixel against the projection of X_k by camera j; intrinsics are constants of the functor.
+// (C - C_0) / sigma for the centre C = -R^T t of a cam_from_world pose.
+class CameraCenterPriorCost {
+ public:
+  CameraCenterPriorCost(const Eigen::Vector3d& center, double sigma)
+      : center_(center), sigma_(sigma) {}
+  static ceres::CostFunction* Create(const Eigen::Vector3d& center, double sigma) {
+    return new ceres::AutoDiffCostFunction<CameraCenterPriorCost, 3, 4, 3>(
+        new CameraCenterPriorCost(center, sigma));
+  }
+  template <typename T>
+  bool operator()(const T* rotation, const T* translation, T* residual) const {
+    const Eigen::Map<const Eigen::Quaternion<T>> q(rotation);
+    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> t(translation);
+    const Eigen::Matrix<T, 3, 1> c = -(q.conjugate() * t);
+    for (int i = 0; i < 3; ++i) residual[i] = (c[i] - T(center_[i])) / T(sigma_);
+    return true;
+  }
+
+ private:
+  Eigen::Vector3d center_;
+  double sigma_;
+};
+
 class ReprojectionCost {
  public:
   ReprojectionCost(const geom::Camera& camera, const Eigen::Vector2d& xy, double sigma)
@@ -158,6 +181,9 @@ void GeneralizedBaOptions::Check() const {
   check(std::isfinite(space_sigma_base) && space_sigma_base > 0.0, "space_sigma_base must be > 0");
   check(std::isfinite(space_sigma_per_metre) && space_sigma_per_metre >= 0.0,
         "space_sigma_per_metre must be >= 0");
+  check(std::isfinite(camera_center_sigma) && camera_center_sigma >= 0.0,
+        "camera_center_sigma must be >= 0");
+  check(min_camera_observations >= 0, "min_camera_observations must be >= 0");
   check(max_num_iterations >= 0, "max_num_iterations must be >= 0");
   check(std::isfinite(function_tolerance) && function_tolerance >= 0.0 &&
             std::isfinite(gradient_tolerance) && gradient_tolerance >= 0.0 &&
@@ -354,6 +380,15 @@ GeneralizedBaSummary RunGeneralizedBundleAdjustment(
                 image.cam_from_world.translation.allFinite(),
             "image " + std::to_string(image.image_id) + " has a non-finite pose");
     problem.SetManifold(q, new ceres::EigenQuaternionManifold);
+    if (observations_per_image[image.image_id] < options.min_camera_observations) {
+      problem.SetParameterBlockConstant(q);
+      problem.SetParameterBlockConstant(image.cam_from_world.translation.data());
+    }
+    if (options.camera_center_sigma > 0.0) {
+      problem.AddResidualBlock(
+          CameraCenterPriorCost::Create(image.cam_from_world.Origin(), options.camera_center_sigma),
+          nullptr, q, image.cam_from_world.translation.data());
+    }
     ++summary.num_images;
   }
   for (geom::Sim3& scan : scans) {

@@ -72,6 +72,15 @@ struct GeneralizedBaOptions {
   // Sigma of a laser correspondence in metres: a + b * range.
   double space_sigma_base = 0.01;
   double space_sigma_per_metre = 0.001;
+  // Sigma (SfM units) of a weak prior holding each camera centre near where the SfM put it; 0
+  // turns it off. Images of one station share a centre, so a camera whose points are all seen only
+  // from its own station has a translation no reprojection constrains: without the prior such
+  // cameras wander metres away (seen on the tiny world). Metres of sigma are negligible against
+  // pixel residuals wherever a camera is observable.
+  double camera_center_sigma = 0.5;
+  // A camera with fewer reprojection terms than this keeps its pose: a handful of observations,
+  // some of them wrong matches, can turn it by degrees (COLMAP registers no image on so few).
+  int min_camera_observations = 15;
   // False holds every scan's sfm_from_scan (each with its own scale) constant: the scans then fix
   // the gauge and only cameras and points move (the camera refinement of Schöps et al.).
   bool refine_scans = true;
