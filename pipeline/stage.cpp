@@ -46,6 +46,8 @@ class StagingGuard {
 StageOutcome RunStage(const Workspace& workspace, const StageSpec& spec, bool force,
                       const std::function<void(const fs::path& staging)>& body) {
   const fs::path& root = workspace.root();
+  // A stage never makes the workspace: a mistyped path must not become a new, empty one.
+  if (!fs::is_directory(root)) throw Error(root.string(), "", "no such workspace folder");
   Manifest manifest = Manifest::Load(workspace.manifest());
   if (!force && manifest.IsUpToDate(root, spec.name, spec.parameters, spec.inputs)) {
     spdlog::info("{}: up to date, skipped", spec.name);

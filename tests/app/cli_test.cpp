@@ -78,10 +78,17 @@ TEST(Cli, BadInputIsOneLineAndExitTwo) {
             2);
 }
 
-TEST(Cli, StagesNotBuiltSayItAndExitTwo) {
-  const Result r = RunCli("merge --workspace /tmp/none");
-  EXPECT_EQ(r.exit_code, 2);
-  EXPECT_NE(r.output.find("not implemented yet"), std::string::npos) << r.output;
+TEST(Cli, EveryStageOnAMissingWorkspaceIsOneLineAndExitTwo) {
+  const std::string missing = "/nonexistent/scanmerge-workspace";
+  for (const char* stage :
+       {"mesh", "plan", "synth", "match", "register", "merge", "eval", "export", "run"}) {
+    const Result r = RunCli(std::string(stage) + " --workspace " + missing);
+    EXPECT_EQ(r.exit_code, 2) << stage << ": " << r.output;
+    const size_t error = r.output.find("scanmerge: error: " + missing);
+    ASSERT_NE(error, std::string::npos) << stage << ": " << r.output;
+    EXPECT_EQ(r.output.find('\n', error), r.output.size() - 1) << stage << ": " << r.output;
+    EXPECT_FALSE(std::filesystem::exists(missing)) << stage << " created the workspace";
+  }
 }
 
 }  // namespace
