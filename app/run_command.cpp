@@ -27,7 +27,7 @@ std::function<void(const pipeline::Workspace&)> SimulatedFieldWork(const fs::pat
     sim::ScanSimulationOptions options;
     for (int id : pipeline::PlannedWorldStations(workspace)) {
       char name[32];
-      std::snprintf(name, sizeof(name), "scan_%04d.ply", id);
+      std::snprintf(name, sizeof(name), "scan_%04d.json", id);  // written last: complete
       if (!fs::exists(workspace.scans() / name)) options.stations.push_back(id);
     }
     if (options.stations.empty()) return;

@@ -449,9 +449,11 @@ void SimulateScans(const fs::path& workspace, const fs::path& assets_dir,
                           {"points", scan.size()},
                           {"grid", {scan.grid_cols, scan.grid_rows}},
                           {"sfm_from_scan_prior", ToJson(prior)}};
-    WriteText(workspace / "scans" / (scan.name + ".json"), sidecar.dump(2) + "\n");
+    // The sidecar last: a scan whose sidecar exists is complete, truth included (a killed run is
+    // redone from the first scan without one).
     truth[scan.name] = {{"station", id}, {"world_from_scan", ToJson(world_from_scan)}};
     WriteText(truth_path, truth.dump(2) + "\n");
+    WriteText(workspace / "scans" / (scan.name + ".json"), sidecar.dump(2) + "\n");
     spdlog::info("scan: {} at station {} ({}): {} points", scan.name, id,
                  station.indoor ? "indoor" : "outdoor", scan.size());
     progress.Add();

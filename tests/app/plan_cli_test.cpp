@@ -104,6 +104,7 @@ TEST(PlanCli, BadInputExitsTwoWithOneLine) {
     EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.output;
     EXPECT_EQ(std::count(r.output.begin(), r.output.end(), '\n'), 1) << args << "\n" << r.output;
   }
+  std::filesystem::create_directories(ws);  // a workspace exists; its user mesh is bad
   testing::WriteText(dir.File("bad.ply"), "ply\nformat ascii 1.0\nelement vertex x\nend_header\n");
   const Result bad = RunCli("mesh --workspace " + ws + " --mesh " + dir.File("bad.ply"));
   EXPECT_EQ(bad.exit_code, 2);
