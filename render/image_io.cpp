@@ -39,6 +39,9 @@ void Write(const std::string& path, int width, int height, int channels, OIIO::T
   if (!out) throw Error(path, "", "no image writer for this extension: " + OIIO::geterror());
   OIIO::ImageSpec spec(width, height, channels, type);
   if (zip) spec.attribute("compression", "zip");
+  // OpenEXR files get the time of writing (capDate) unless told otherwise: an empty one keeps the
+  // same inputs giving the same bytes.
+  spec.attribute("DateTime", "");
   const std::string temp = TempPath(path);
   if (!out->open(temp, spec) || !out->write_image(type, data) || !out->close()) {
     const std::string why = out->geterror();

@@ -85,8 +85,7 @@ class PipelineRunSlow : public ::testing::Test {
     fs::remove_all(base_);
     fs::create_directories(base_);
     int code = 0;
-    const std::string out =
-        RunCli("sim --scale tiny --max-stations 4 --out " + (base_ / "world").string(), &code);
+    const std::string out = RunCli("sim --scale tiny --out " + (base_ / "world").string(), &code);
     ASSERT_EQ(code, 0) << out;
   }
   static void TearDownTestSuite() {
