@@ -41,7 +41,6 @@ CommandGroup::CommandGroup(const char* key, RegisterFunction function) {
 
 void RegisterCommands(CLI::App& app, CommandRegistry* registry) {
   for (const auto& [key, function] : Groups()) function(app, registry);
-  RegisterPendingStages(app, registry);
 }
 
 }  // namespace scanmerge::app

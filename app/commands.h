@@ -29,13 +29,11 @@ struct CommandGroup {
   CommandGroup(const char* key, RegisterFunction function);
 };
 
-// Registers every group, then a "not implemented yet" command for each pipeline stage that no group
-// registered.
+// Registers every group, in the order of their keys.
 void RegisterCommands(CLI::App& app, CommandRegistry* registry);
 
 // Where the scene recipes live: `flag` (--assets) when given, else $SCANMERGE_ASSETS, else the
 // source tree the executable was built from.
 std::filesystem::path AssetsDir(const std::string& flag);
-void RegisterPendingStages(CLI::App& app, CommandRegistry* registry);  // stage_commands.cpp
 
 }  // namespace scanmerge::app
