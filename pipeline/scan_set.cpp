@@ -1,7 +1,6 @@
 #include "pipeline/scan_set.h"
 
 #include <algorithm>
-#include <cmath>
 #include <map>
 
 #include "geom/error.h"
@@ -66,12 +65,8 @@ geom::Scan LoadScan(const ScanEntry& entry) {
     scan.points = geom::ReadPlyPoints(file);
   }
   scan.name = entry.name;
+  // Non-finite coordinates never get here: both readers reject them, naming the line or vertex.
   if (scan.points.empty()) throw Error(file, "", "the scan holds no point");
-  for (size_t i = 0; i < scan.points.size(); ++i) {
-    if (!scan.points.xyz[i].allFinite()) {
-      throw Error(file, "point " + std::to_string(i), "non-finite coordinate");
-    }
-  }
   return scan;
 }
 

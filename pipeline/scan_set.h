@@ -32,8 +32,8 @@ std::vector<ScanEntry> ListScans(const Workspace& workspace);
 
 // The points of a scan, in its own frame, with colours and intensity when the file has them.
 // Throws scanmerge::Error for a malformed file, an empty scan and a non-finite coordinate (naming
-// the point). The prior stays in the entry: a PTX file's own registration matrix
-// (world_from_scan) is in its project frame, not the SfM's.
+// the line or vertex, as the readers do). The prior stays in the entry: a PTX file's own
+// registration matrix (world_from_scan) is in its project frame, not the SfM's.
 geom::Scan LoadScan(const ScanEntry& entry);
 
 }  // namespace scanmerge::pipeline
