@@ -50,6 +50,21 @@ std::string Number(double value) {
 
 const char* KindName(DiffKind kind) { return kind == DiffKind::kColor ? "color" : "depth"; }
 
+// The checks and the summary's sizes that both kinds start with; the diff image starts black.
+template <typename T>
+ImageDiffSummary StartDiff(DiffKind kind, const Image<T>& a, const Image<T>& b,
+                           double pixel_threshold, Image<geom::Rgb8>* diff) {
+  CheckSizes(a, b);
+  CheckThreshold(pixel_threshold);
+  ImageDiffSummary summary;
+  summary.kind = kind;
+  summary.width = a.width;
+  summary.height = a.height;
+  summary.pixels = static_cast<int64_t>(a.size());
+  if (diff != nullptr) *diff = Image<geom::Rgb8>(a.width, a.height, {0, 0, 0});
+  return summary;
+}
+
 }  // namespace
 
 void ImageTolerance::Check() const {
@@ -82,14 +97,7 @@ std::string ImageDiffSummary::ToString() const {
 
 ImageDiffSummary DiffColorImages(const Image<geom::Rgb8>& a, const Image<geom::Rgb8>& b,
                                  double pixel_threshold, Image<geom::Rgb8>* diff) {
-  CheckSizes(a, b);
-  CheckThreshold(pixel_threshold);
-  ImageDiffSummary summary;
-  summary.kind = DiffKind::kColor;
-  summary.width = a.width;
-  summary.height = a.height;
-  summary.pixels = static_cast<int64_t>(a.size());
-  if (diff != nullptr) *diff = Image<geom::Rgb8>(a.width, a.height, {0, 0, 0});
+  ImageDiffSummary summary = StartDiff(DiffKind::kColor, a, b, pixel_threshold, diff);
   const double full_scale = std::max(2.0 * pixel_threshold, 1.0);
   // Integer sums: exact, and the same at any image size.
   uint64_t sum_abs = 0, sum_sq = 0;
@@ -119,14 +127,7 @@ ImageDiffSummary DiffColorImages(const Image<geom::Rgb8>& a, const Image<geom::R
 
 ImageDiffSummary DiffDepthImages(const Image<float>& a, const Image<float>& b,
                                  double pixel_threshold, Image<geom::Rgb8>* diff) {
-  CheckSizes(a, b);
-  CheckThreshold(pixel_threshold);
-  ImageDiffSummary summary;
-  summary.kind = DiffKind::kDepth;
-  summary.width = a.width;
-  summary.height = a.height;
-  summary.pixels = static_cast<int64_t>(a.size());
-  if (diff != nullptr) *diff = Image<geom::Rgb8>(a.width, a.height, {0, 0, 0});
+  ImageDiffSummary summary = StartDiff(DiffKind::kDepth, a, b, pixel_threshold, diff);
   const double full_scale = std::max(2.0 * pixel_threshold, 1e-3);
   double sum_abs = 0.0, sum_sq = 0.0, peak = 0.0;
   for (size_t i = 0; i < a.size(); ++i) {
