@@ -1,6 +1,7 @@
 // `scanmerge match --workspace WS`: SIFT matches of the synthetic views with the captured images,
 // lifted to 3D-3D correspondences (pipeline/match_stage.h); `scanmerge register --workspace WS`:
-// the coarse similarity of every scan by RANSAC + Umeyama (pipeline/register_stage.h).
+// the coarse similarity of every scan by RANSAC + Umeyama, refined by reprojection
+// (pipeline/register_stage.h).
 #include <cstdio>
 #include <memory>
 #include <string>
@@ -27,6 +28,7 @@ struct RegisterArgs {
   bool ground_only = false;
   bool aerial_only = false;
   bool rigid = false;
+  bool no_refine = false;
   bool force = false;
 };
 
@@ -92,7 +94,9 @@ void RegisterMatchCommands(CLI::App& app, CommandRegistry* registry) {
   auto register_args = std::make_shared<RegisterArgs>();
   optimize::Sim3RansacOptions& ransac = register_args->options.ransac;
   CLI::App* register_command =
-      app.add_subcommand("register", "coarse registration of each scan (RANSAC + Umeyama)");
+      app.add_subcommand("register",
+                         "coarse registration of each scan (RANSAC + Umeyama, refined by "
+                         "reprojection into the captured images)");
   register_command->add_option("--workspace", register_args->workspace, "workspace folder")
       ->required();
   register_command->add_option("--samples", ransac.num_samples, "RANSAC minimal samples")
@@ -117,6 +121,14 @@ void RegisterMatchCommands(CLI::App& app, CommandRegistry* registry) {
       ->capture_default_str();
   register_command->add_flag("--rigid", register_args->rigid,
                              "fix the scale at 1 (the SfM is metric, e.g. GPS-scaled)");
+  register_command->add_flag(
+      "--no-refine", register_args->no_refine,
+      "RANSAC + Umeyama alone, as the paper (no refinement by reprojection)");
+  register_command
+      ->add_option("--min-pixel-inliers", register_args->options.reprojection.min_inliers,
+                   "fewer correspondences within the last pixel threshold leave the scan out")
+      ->check(CLI::Range(4, 1 << 30))
+      ->capture_default_str();
   CLI::Option* ground_only = register_command->add_flag("--ground-only", register_args->ground_only,
                                                         "use the cube faces' correspondences only");
   register_command
@@ -135,6 +147,8 @@ void RegisterMatchCommands(CLI::App& app, CommandRegistry* registry) {
     options.use_ground = !register_args->aerial_only;
     options.use_aerial = !register_args->ground_only;
     options.ransac.with_scale = !register_args->rigid;
+    options.refine_by_reprojection = !register_args->no_refine;
+    if (register_args->rigid) options.reprojection.scale_prior_sigma = 0.0;  // held at 1
     const pipeline::RegisterStageSummary summary = pipeline::RunRegisterStage(
         pipeline::Workspace(register_args->workspace), options, register_args->force);
     if (summary.outcome == pipeline::StageOutcome::kSkipped) {

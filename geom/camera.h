@@ -25,6 +25,8 @@ std::string_view ModelName(CameraModel model);
 bool ModelFromName(std::string_view name, CameraModel* model);
 bool ModelFromId(int id, CameraModel* model);
 int NumParams(CameraModel model);
+// The longest parameter list (OpenCV's), for fixed-size arrays in templated cost functions.
+constexpr int kMaxCameraParams = 8;
 
 // Distortion of normalized image coordinates (x/z, y/z), templated for Ceres jets.
 template <typename T>

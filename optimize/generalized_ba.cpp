@@ -17,9 +17,8 @@
 namespace scanmerge::optimize {
 namespace {
 
-constexpr int kMaxCameraParams = 8;  // OpenCV, the longest model
+using geom::kMaxCameraParams;
 
-// E_R: a pixel against the projection of X_k by camera j; intrinsics are constants of the functor.
 // (C - C_0) / sigma for the centre C = -R^T t of a cam_from_world pose.
 class CameraCenterPriorCost {
  public:
@@ -43,6 +42,7 @@ class CameraCenterPriorCost {
   double sigma_;
 };
 
+// E_R: a pixel against the projection of X_k by camera j; intrinsics are constants of the functor.
 class ReprojectionCost {
  public:
   ReprojectionCost(const geom::Camera& camera, const Eigen::Vector2d& xy, double sigma)

@@ -170,6 +170,18 @@ std::vector<int> ParseInliers(const Reader& r, const nlohmann::json& inliers, co
   return out;
 }
 
+nlohmann::json ResidualsToJson(const ResidualStats& residuals) {
+  return {{"rms", residuals.rms}, {"median", residuals.median}, {"max", residuals.max}};
+}
+
+ResidualStats ParseResiduals(const Reader& r, const nlohmann::json& parent,
+                             const std::string& where) {
+  const std::string path = Reader::Path(where, "residuals");
+  const nlohmann::json& v = r.Member(parent, "residuals", where);
+  return {r.Number(v, "rms", path, 0.0), r.Number(v, "median", path, 0.0),
+          r.Number(v, "max", path, 0.0)};
+}
+
 }  // namespace
 
 const char* CorrespondenceKindName(CorrespondenceKind kind) {
@@ -274,11 +286,26 @@ void WriteCoarseRegistration(const std::filesystem::path& path, const CoarseRegi
       {"sfm_from_scan", Sim3ToJson(coarse.sfm_from_scan)},
       {"correspondences", coarse.correspondences},
       {"inliers", {{"ground", coarse.inliers_ground}, {"aerial", coarse.inliers_aerial}}},
-      {"residuals",
-       {{"rms", coarse.residuals.rms},
-        {"median", coarse.residuals.median},
-        {"max", coarse.residuals.max}}}};
+      {"residuals", ResidualsToJson(coarse.residuals)}};
   if (coarse.status == CoarseStatus::kLeftOut) root["reason"] = coarse.reason;
+  if (coarse.ransac) {
+    const RansacRegistration& ransac = *coarse.ransac;
+    root["ransac"] = {{"status", ransac.status},
+                      {"sfm_from_scan", Sim3ToJson(ransac.sfm_from_scan)},
+                      {"inliers", ransac.inliers},
+                      {"residuals", ResidualsToJson(ransac.residuals)}};
+  }
+  if (coarse.reprojection) {
+    const ReprojectionRegistration& refined = *coarse.reprojection;
+    root["reprojection"] = {{"start", refined.start},
+                            {"status", refined.status},
+                            {"inliers", refined.inliers},
+                            {"rms_px", refined.rms_px},
+                            {"median_px", refined.median_px},
+                            {"scale_prior", refined.scale_prior},
+                            {"scale_prior_sigma", refined.scale_prior_sigma}};
+    if (refined.scale_stddev) root["reprojection"]["scale_stddev"] = *refined.scale_stddev;
+  }
   WriteJsonFile(path, root);
 }
 
@@ -296,31 +323,60 @@ CoarseRegistration ReadCoarseRegistration(const std::filesystem::path& path) {
   std::set<int> seen;
   out.inliers_ground = ParseInliers(r, inliers, "ground", out.correspondences, &seen);
   out.inliers_aerial = ParseInliers(r, inliers, "aerial", out.correspondences, &seen);
-  const nlohmann::json& residuals = r.Member(root, "residuals", "");
-  out.residuals.rms = r.Number(residuals, "rms", "residuals", 0.0);
-  out.residuals.median = r.Number(residuals, "median", "residuals", 0.0);
-  out.residuals.max = r.Number(residuals, "max", "residuals", 0.0);
+  out.residuals = ParseResiduals(r, root, "");
+  if (root.contains("ransac")) {
+    const nlohmann::json& v = r.Member(root, "ransac", "");
+    RansacRegistration ransac;
+    ransac.status = r.String(v, "status", "ransac");
+    ransac.sfm_from_scan =
+        Sim3FromJson(r.Member(v, "sfm_from_scan", "ransac"), r.file(), "ransac.sfm_from_scan");
+    ransac.inliers = r.Count(v, "inliers", "ransac");
+    ransac.residuals = ParseResiduals(r, v, "ransac");
+    out.ransac = std::move(ransac);
+  }
+  if (root.contains("reprojection")) {
+    const nlohmann::json& v = r.Member(root, "reprojection", "");
+    const std::string where = "reprojection";
+    ReprojectionRegistration refined;
+    refined.start = r.String(v, "start", where);
+    if (refined.start != "ransac" && refined.start != "prior") {
+      throw Error(r.file(), "reprojection.start", "expected \"ransac\" or \"prior\"");
+    }
+    refined.status = r.String(v, "status", where);
+    refined.inliers = r.Count(v, "inliers", where);
+    refined.rms_px = r.Number(v, "rms_px", where, 0.0);
+    refined.median_px = r.Number(v, "median_px", where, 0.0);
+    refined.scale_prior = r.Number(v, "scale_prior", where, 0.0);
+    refined.scale_prior_sigma = r.Number(v, "scale_prior_sigma", where, 0.0);
+    if (v.contains("scale_stddev")) refined.scale_stddev = r.Number(v, "scale_stddev", where, 0.0);
+    out.reprojection = std::move(refined);
+  }
   return out;
 }
 
-void WriteCoarseSummary(const std::filesystem::path& path,
-                        const std::vector<CoarseSummaryEntry>& entries) {
+void WriteCoarseSummary(const std::filesystem::path& path, const CoarseSummary& summary) {
   nlohmann::json scans = nlohmann::json::array();
-  for (const CoarseSummaryEntry& e : entries) {
+  for (const CoarseSummaryEntry& e : summary.scans) {
     nlohmann::json item = {
         {"scan", e.scan}, {"status", CoarseStatusName(e.status)}, {"inliers", e.inliers}};
     if (e.status == CoarseStatus::kLeftOut) item["reason"] = e.reason;
     scans.push_back(std::move(item));
   }
-  WriteJsonFile(path, {{"format", kSummaryFormat}, {"scans", std::move(scans)}});
+  nlohmann::json root = {{"format", kSummaryFormat}, {"scans", std::move(scans)}};
+  if (summary.shared_scale) {
+    root["shared_scale"] = {{"value", summary.shared_scale->value},
+                            {"stddev", summary.shared_scale->stddev},
+                            {"scans", summary.shared_scale->scans}};
+  }
+  WriteJsonFile(path, root);
 }
 
-std::vector<CoarseSummaryEntry> ReadCoarseSummary(const std::filesystem::path& path) {
+CoarseSummary ReadCoarseSummary(const std::filesystem::path& path) {
   const nlohmann::json root = ReadJsonFile(path);
   const Reader r(path.string());
   r.CheckFormat(root, kSummaryFormat);
   const nlohmann::json& scans = r.Array(root, "scans", "");
-  std::vector<CoarseSummaryEntry> out;
+  CoarseSummary out;
   for (size_t i = 0; i < scans.size(); ++i) {
     const std::string where = Item("scans", i);
     CoarseSummaryEntry e;
@@ -328,7 +384,22 @@ std::vector<CoarseSummaryEntry> ReadCoarseSummary(const std::filesystem::path& p
     e.status = ParseStatus(r, scans[i], where);
     e.reason = ParseReason(r, scans[i], where, e.status);
     e.inliers = r.Count(scans[i], "inliers", where);
-    out.push_back(std::move(e));
+    out.scans.push_back(std::move(e));
+  }
+  if (root.contains("shared_scale")) {
+    const nlohmann::json& v = r.Member(root, "shared_scale", "");
+    SharedScale shared;
+    shared.value = r.Number(v, "value", "shared_scale", 0.0);
+    if (!(shared.value > 0.0)) throw Error(r.file(), "shared_scale.value", "expected > 0");
+    shared.stddev = r.Number(v, "stddev", "shared_scale", 0.0);
+    const nlohmann::json& names = r.Array(v, "scans", "shared_scale");
+    for (size_t i = 0; i < names.size(); ++i) {
+      if (!names[i].is_string()) {
+        throw Error(r.file(), Item("shared_scale.scans", i), "expected a scan name");
+      }
+      shared.scans.push_back(names[i].get<std::string>());
+    }
+    out.shared_scale = std::move(shared);
   }
   return out;
 }

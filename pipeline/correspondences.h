@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -71,6 +72,28 @@ struct ResidualStats {
   double max = 0.0;
 };
 
+// The paper's RANSAC + Umeyama model of a scan, kept beside a refined one for comparison.
+struct RansacRegistration {
+  std::string status;  // optimize::ToString(Sim3RansacStatus)
+  geom::Sim3 sfm_from_scan;
+  int inliers = 0;
+  ResidualStats residuals;  // metres in the SfM frame, over its inliers
+};
+
+// The refinement of a scan's similarity by the reprojection of its laser points into the captured
+// images (optimize/sim3_reprojection.h).
+struct ReprojectionRegistration {
+  std::string start;   // the hypothesis it started from: "ransac" or "prior"
+  std::string status;  // optimize::ToString(Sim3ReprojectionStatus)
+  int inliers = 0;
+  double rms_px = 0.0;     // over its inliers
+  double median_px = 0.0;  // same
+  // How well the images alone fix the scale; absent (std::nullopt) when they do not at all.
+  std::optional<double> scale_stddev;
+  double scale_prior = 1.0;  // the prior it was refined under: log(s / prior) / sigma
+  double scale_prior_sigma = 0.0;
+};
+
 // The coarse registration of one scan. A left-out scan has a reason, and its transform and
 // residuals are whatever the best hypothesis gave (identity when there was none).
 struct CoarseRegistration {
@@ -82,6 +105,10 @@ struct CoarseRegistration {
   std::vector<int> inliers_ground;  // indices into ScanMatches::correspondences
   std::vector<int> inliers_aerial;  // same
   ResidualStats residuals;          // metres in the SfM frame, over the inliers
+  // How sfm_from_scan was found: RANSAC alone (inliers within its 3D threshold), or refined by
+  // reprojection (inliers within its pixel threshold) from `ransac`'s model or the prior.
+  std::optional<RansacRegistration> ransac;
+  std::optional<ReprojectionRegistration> reprojection;
 };
 
 // coarse/<scan>.json.
@@ -96,10 +123,22 @@ struct CoarseSummaryEntry {
   int inliers = 0;
 };
 
+// The scale that the scans share (the SfM's metric scale), as the register stage estimated it
+// from the scans whose images fix their own scale; with none, the GPS prior.
+struct SharedScale {
+  double value = 1.0;
+  double stddev = 0.0;
+  std::vector<std::string> scans;  // those it was estimated from; empty: the prior
+};
+
+struct CoarseSummary {
+  std::vector<CoarseSummaryEntry> scans;
+  std::optional<SharedScale> shared_scale;  // absent when registration was by RANSAC alone
+};
+
 // coarse/summary.json: {"format": "scanmerge-coarse-summary-1", "scans": [{"scan", "status",
-// "reason", "inliers"}]}.
-void WriteCoarseSummary(const std::filesystem::path& path,
-                        const std::vector<CoarseSummaryEntry>& entries);
-std::vector<CoarseSummaryEntry> ReadCoarseSummary(const std::filesystem::path& path);
+// "reason", "inliers"}], "shared_scale": {"value", "stddev", "scans"} (optional)}.
+void WriteCoarseSummary(const std::filesystem::path& path, const CoarseSummary& summary);
+CoarseSummary ReadCoarseSummary(const std::filesystem::path& path);
 
 }  // namespace scanmerge::pipeline

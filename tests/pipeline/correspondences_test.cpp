@@ -153,6 +153,32 @@ TEST(Correspondences, CoarseRoundTrip) {
   EXPECT_EQ(r.residuals.median, 0.015);
   EXPECT_EQ(r.residuals.max, 0.06);
 
+  EXPECT_FALSE(r.ransac);
+  EXPECT_FALSE(r.reprojection);
+
+  CoarseRegistration refined = c;
+  refined.ransac =
+      RansacRegistration{"success", geom::Sim3(1.1, c.sfm_from_scan.rotation, {1, 2, 4}), 4,
+                         ResidualStats{0.05, 0.04, 0.09}};
+  refined.reprojection =
+      ReprojectionRegistration{"prior", "success", 5, 1.5, 1.2, 0.002, 0.98, 0.005};
+  WriteCoarseRegistration(dir.File("r.json"), refined);
+  const CoarseRegistration rr = ReadCoarseRegistration(dir.File("r.json"));
+  ASSERT_TRUE(rr.ransac);
+  EXPECT_EQ(rr.ransac->status, "success");
+  EXPECT_DOUBLE_EQ(rr.ransac->sfm_from_scan.scale, 1.1);
+  EXPECT_EQ(rr.ransac->inliers, 4);
+  EXPECT_EQ(rr.ransac->residuals.max, 0.09);
+  ASSERT_TRUE(rr.reprojection);
+  EXPECT_EQ(rr.reprojection->start, "prior");
+  EXPECT_EQ(rr.reprojection->inliers, 5);
+  EXPECT_EQ(rr.reprojection->rms_px, 1.5);
+  EXPECT_EQ(rr.reprojection->scale_stddev, 0.002);
+  EXPECT_EQ(rr.reprojection->scale_prior_sigma, 0.005);
+  refined.reprojection->scale_stddev.reset();  // images that do not fix the scale: key absent
+  WriteCoarseRegistration(dir.File("r.json"), refined);
+  EXPECT_FALSE(ReadCoarseRegistration(dir.File("r.json")).reprojection->scale_stddev);
+
   CoarseRegistration left = c;
   left.status = CoarseStatus::kLeftOut;
   left.reason = "too few inliers: 3 < 6";
@@ -189,11 +215,13 @@ TEST(Correspondences, CoarseReaderNamesTheKey) {
 
 TEST(Correspondences, SummaryRoundTrip) {
   testing::ScopedTempDir dir;
-  const std::vector<CoarseSummaryEntry> entries = {
-      {"scan_0000", CoarseStatus::kRegistered, "", 120},
-      {"scan_0011", CoarseStatus::kLeftOut, "too few correspondences: 2", 0}};
-  WriteCoarseSummary(dir.File("s.json"), entries);
-  const std::vector<CoarseSummaryEntry> r = ReadCoarseSummary(dir.File("s.json"));
+  CoarseSummary summary;
+  summary.scans = {{"scan_0000", CoarseStatus::kRegistered, "", 120},
+                   {"scan_0011", CoarseStatus::kLeftOut, "too few correspondences: 2", 0}};
+  WriteCoarseSummary(dir.File("s.json"), summary);
+  const CoarseSummary read = ReadCoarseSummary(dir.File("s.json"));
+  EXPECT_FALSE(read.shared_scale);
+  const std::vector<CoarseSummaryEntry>& r = read.scans;
   ASSERT_EQ(r.size(), 2u);
   EXPECT_EQ(r[0].scan, "scan_0000");
   EXPECT_EQ(r[0].status, CoarseStatus::kRegistered);
@@ -201,7 +229,24 @@ TEST(Correspondences, SummaryRoundTrip) {
   EXPECT_EQ(r[1].status, CoarseStatus::kLeftOut);
   EXPECT_EQ(r[1].reason, "too few correspondences: 2");
 
+  summary.shared_scale = SharedScale{0.978, 0.0009, {"scan_0000"}};
+  WriteCoarseSummary(dir.File("s.json"), summary);
+  const CoarseSummary with_scale = ReadCoarseSummary(dir.File("s.json"));
+  ASSERT_TRUE(with_scale.shared_scale);
+  EXPECT_EQ(with_scale.shared_scale->value, 0.978);
+  EXPECT_EQ(with_scale.shared_scale->stddev, 0.0009);
+  EXPECT_EQ(with_scale.shared_scale->scans, std::vector<std::string>{"scan_0000"});
+
   nlohmann::json j = ReadJsonFile(dir.File("s.json"));
+  j["shared_scale"]["value"] = -1.0;
+  testing::WriteText(dir.File("s.json"), j.dump());
+  try {
+    ReadCoarseSummary(dir.File("s.json"));
+    ADD_FAILURE();
+  } catch (const Error& e) {
+    EXPECT_EQ(e.where(), "shared_scale.value");
+  }
+  j.erase("shared_scale");
   j["scans"][1].erase("reason");
   testing::WriteText(dir.File("s.json"), j.dump());
   try {

@@ -81,11 +81,7 @@ geom::Sim3 LocalSfmFromWorld(const geom::Reconstruction& model,
   return fit.value_or(geom::Sim3());
 }
 
-// Issue 6's acceptance, not met yet: the outdoor scan registers 6.7 deg / 33 cm off and the indoor
-// one is left out, because captured keypoints without a track point are lifted through the SfM
-// mesh, which is biased where the SfM is sparse. Disabled, not weakened, until that is fixed; run
-// it with --gtest_also_run_disabled_tests.
-TEST(MatchRegisterSlow, DISABLED_TinyWorldScansRegisterWithinHalfDegreeAndFiveCentimetres) {
+TEST(MatchRegisterSlow, TinyWorldScansRegisterWithinHalfDegreeAndFiveCentimetres) {
   ASSERT_TRUE(fs::exists(Exe())) << "build the scanmerge target first: " << Exe();
   testing::ScopedTempDir dir;
   const fs::path ws = dir.path() / "tiny";

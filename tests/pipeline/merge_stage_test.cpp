@@ -102,7 +102,7 @@ TestWorkspace WriteWorkspace(const fs::path& root) {
   fs::create_directories(root / "scans");
   fs::create_directories(root / "matches");
   fs::create_directories(root / "coarse");
-  std::vector<CoarseSummaryEntry> summary;
+  CoarseSummary summary;
   const char* names[3] = {"scan_a", "scan_b", "scan_c"};
   for (int i = 0; i < 3; ++i) {
     const int frame = std::min(i, 1);
@@ -161,7 +161,7 @@ TestWorkspace WriteWorkspace(const fs::path& root) {
     }
     if (i < 2) WriteScanMatches(root / "matches" / (std::string(names[i]) + ".json"), matches);
     WriteCoarseRegistration(root / "coarse" / (std::string(names[i]) + ".json"), coarse);
-    summary.push_back(
+    summary.scans.push_back(
         {names[i], coarse.status, coarse.reason,
          static_cast<int>(coarse.inliers_ground.size() + coarse.inliers_aerial.size())});
   }
