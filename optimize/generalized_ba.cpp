@@ -342,11 +342,12 @@ GeneralizedBaSummary RunGeneralizedBundleAdjustment(
       const geom::Camera* camera = model->cameras.Find(image->camera_id);
       Require(camera != nullptr && camera->IsValid(),
               "image " + std::to_string(c.image_id) + " has no valid camera");
-      if ((image->cam_from_world * c.point_in_sfm).z() <= 0.0) {
+      const Eigen::Vector3d initial = scans[c.scan] * c.point_in_scan;
+      if ((image->cam_from_world * initial).z() <= 0.0) {
         ++summary.num_skipped_observations;
         continue;
       }
-      mesh_points.push_back(c.point_in_sfm);
+      mesh_points.push_back(initial);
       point = mesh_points.back().data();
       reprojection_blocks.push_back(problem.AddResidualBlock(
           ReprojectionCost::Create(*camera, c.xy_captured, options.reprojection_sigma_px),

@@ -24,7 +24,9 @@
 // observation of the captured image plus the space term: the match says that this pixel of image j
 // sees that laser point, which constrains camera j against the scan (2 + 3 equations for 3
 // unknowns). Holding the mesh hit fixed instead would tie the scan to the mesh, which is built from
-// the very SfM points being corrected. The new points are not written into the model.
+// the very SfM points being corrected. The new point starts at the laser point under the scan's
+// initial similarity, not at the mesh hit: where the SfM is sparse the mesh is metres off, and a
+// start there drags the scan after it. The new points are not written into the model.
 #pragma once
 
 #include <cstdint>
@@ -49,7 +51,7 @@ struct SpaceCorrespondence {
   uint64_t point3D_id = geom::kInvalidPoint3DId;
   uint32_t image_id = 0;                                    // mesh hit: the captured image
   Eigen::Vector2d xy_captured = Eigen::Vector2d::Zero();    // mesh hit: its pixel
-  Eigen::Vector3d point_in_sfm = Eigen::Vector3d::Zero();   // mesh hit: the initial X
+  Eigen::Vector3d point_in_sfm = Eigen::Vector3d::Zero();   // mesh hit (reported, not used)
   Eigen::Vector3d point_in_scan = Eigen::Vector3d::Zero();  // the laser point
   double range = 0.0;  // metres from the scan origin, for the laser point's sigma
 };

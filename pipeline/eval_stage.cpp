@@ -24,6 +24,7 @@
 #include "pipeline/plan_evaluation.h"
 #include "pipeline/scan_set.h"
 #include "render/image_io.h"
+#include "render/parallel.h"
 
 namespace scanmerge::pipeline {
 namespace {
@@ -624,7 +625,7 @@ void EvalOptions::Check() const {
     throw Error("", "reference_radius", "must be finite and >= 0");
   }
   if (curve_points < 2) throw Error("", "curve_points", "must be >= 2");
-  if (threads < 1) throw Error("", "threads", "must be >= 1");
+  if (threads < 0) throw Error("", "threads", "must be >= 0");
   if (omega_sweep && omega_lg.empty()) throw Error("", "omega_lg", "must not be empty");
   for (int lg : omega_lg) {
     if (lg < -12 || lg > 12) throw Error("", "omega_lg", "each lg(r_c) must lie in [-12, 12]");
@@ -854,6 +855,8 @@ std::string FractionLabel(double t_c) {
   return fmt::format("{:g}", t_c);
 }
 
+// A planned scan that was taken but that registration left out counts as the method's result
+// without it (the note names it); a planned scan never taken leaves its t_c unmeasured.
 std::vector<PlannedSet> PlannedSets(const Workspace& workspace, const ScanPoses& merged) {
   const fs::path coverage = workspace.plan() / "coverage.csv";
   const fs::path stations_path = workspace.plan() / "stations.json";
@@ -862,12 +865,12 @@ std::vector<PlannedSet> PlannedSets(const Workspace& workspace, const ScanPoses&
   // The simulator's sidecars name the station a scan was taken at; the plan's stations are mapped
   // to the same ids through their images (truth/cameras.json).
   std::map<int64_t, std::string> scan_at_station;
-  for (const auto& [name, sim] : merged) {
-    const fs::path sidecar = workspace.scans() / (name + ".json");
+  for (const ScanEntry& entry : ListScans(workspace)) {
+    const fs::path sidecar = workspace.scans() / (entry.name + ".json");
     if (!fs::exists(sidecar)) continue;
     const json value = ReadJsonFile(sidecar);
     if (value.is_object() && value.contains("station") && value["station"].is_number_integer()) {
-      scan_at_station[value["station"].get<int64_t>()] = name;
+      scan_at_station[value["station"].get<int64_t>()] = entry.name;
     }
   }
   std::vector<std::string> resolved;
@@ -888,20 +891,33 @@ std::vector<PlannedSet> PlannedSets(const Workspace& workspace, const ScanPoses&
       sets.push_back(set);
       continue;
     }
-    int missing = 0;
+    int not_taken = 0;
+    std::string left_out;
     for (int k = 0; k < set.num_scans; ++k) {
-      if (k < static_cast<int>(resolved.size()) && !resolved[k].empty()) {
-        set.scans.push_back(resolved[k]);
+      const std::string name = k < static_cast<int>(resolved.size()) ? resolved[k] : "";
+      if (name.empty()) {
+        ++not_taken;
+      } else if (std::none_of(merged.begin(), merged.end(),
+                              [&](const auto& scan) { return scan.first == name; })) {
+        left_out += (left_out.empty() ? "" : ", ") + name;
       } else {
-        ++missing;
+        set.scans.push_back(name);
       }
     }
-    set.measured = missing == 0 && set.num_scans > 0;
-    set.note = set.measured
-                   ? fmt::format("the {} planned scans, as merged with all {} present",
-                                 set.num_scans, merged.size())
-                   : fmt::format("not measured: {} of its {} planned scans are not in the merge",
-                                 missing, set.num_scans);
+    set.measured = not_taken == 0 && set.num_scans > 0;
+    if (!set.measured) {
+      set.note = fmt::format("not measured: {} of its {} planned scans were not taken", not_taken,
+                             set.num_scans);
+    } else {
+      set.note = fmt::format("the {} planned scans, as merged with all {} present", set.num_scans,
+                             merged.size());
+      if (!left_out.empty()) {
+        set.note = fmt::format(
+            "{} of the {} planned scans, as merged with all {} present ({} left out by "
+            "registration)",
+            set.scans.size(), set.num_scans, merged.size(), left_out);
+      }
+    }
     sets.push_back(set);
   }
   return sets;
@@ -1103,21 +1119,37 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
 
     json report = {{"format", "scanmerge-eval-1"}};
     std::vector<Method> methods = {{"coarse", "Baseline: Coarse", &sparse, coarse_scans}};
-    std::vector<MergeResult> results;
-    results.reserve(2 + options.omega_lg.size());
+    // The baselines and the omega sweep are independent solves of the same inputs: one per
+    // thread (each Ceres solve single-threaded, so the results do not depend on the count).
     std::optional<MergeInputs> inputs;
     if (options.baselines || options.omega_sweep) inputs = LoadMergeInputs(workspace);
-    if (options.baselines) {
-      const std::pair<MergeBaseline, Method> baselines[] = {
-          {MergeBaseline::kSimilarityIcp, {"similarity_icp", "Knapitsch et al.", nullptr, {}}},
-          {MergeBaseline::kPointToPlaneIcp, {"point_to_plane_icp", "Schöps et al.", nullptr, {}}}};
-      for (const auto& [baseline, method] : baselines) {
-        results.push_back(ComputeBaseline(*inputs, baseline, options.merge));
-        Method m = method;
-        m.model = &results.back().reconstruction;
-        m.scans = PosesOf(results.back());
-        methods.push_back(std::move(m));
-      }
+    const std::pair<MergeBaseline, Method> baselines[] = {
+        {MergeBaseline::kSimilarityIcp, {"similarity_icp", "Knapitsch et al.", nullptr, {}}},
+        {MergeBaseline::kPointToPlaneIcp, {"point_to_plane_icp", "Schöps et al.", nullptr, {}}}};
+    const size_t num_baselines = options.baselines ? std::size(baselines) : 0;
+    const size_t num_sweep = options.omega_sweep ? options.omega_lg.size() : 0;
+    std::vector<MergeResult> results(num_baselines + num_sweep);
+    if (!results.empty()) {
+      geom::Progress progress("eval: baselines and omega sweep", results.size());
+      render::ParallelFor(results.size(), render::ResolveThreads(options.threads), [&](size_t job) {
+        if (job < num_baselines) {
+          results[job] = ComputeBaseline(*inputs, baselines[job].first, options.merge);
+        } else {
+          MergeOptions m = options.merge;
+          m.solver.omega = -1.0;
+          m.solver.cost_ratio = std::pow(10.0, options.omega_lg[job - num_baselines]);
+          m.solver.show_progress = false;
+          results[job] = ComputeMerge(*inputs, m);
+        }
+        progress.Add();
+      });
+      progress.Finish();
+    }
+    for (size_t b = 0; b < num_baselines; ++b) {
+      Method m = baselines[b].second;
+      m.model = &results[b].reconstruction;
+      m.scans = PosesOf(results[b]);
+      methods.push_back(std::move(m));
     }
     methods.push_back({"fine", "Ours: Fine", &fine_model, fine_scans});
     // The laser points of every scan the truth knows, in their own frames: which reference
@@ -1147,19 +1179,13 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
 
     if (options.omega_sweep) {
       std::vector<SweepEntry> entries;
-      geom::Progress progress("eval: omega sweep", options.omega_lg.size());
-      for (int lg : options.omega_lg) {
-        MergeOptions m = options.merge;
-        m.solver.omega = -1.0;
-        m.solver.cost_ratio = std::pow(10.0, lg);
-        m.solver.show_progress = false;
-        const MergeResult r = ComputeMerge(*inputs, m);
+      for (size_t k = 0; k < num_sweep; ++k) {
+        const MergeResult& r = results[num_baselines + k];
         entries.push_back(
-            {lg, r.summary.omega, r.summary.initial_cost_ratio, r.summary.num_iterations,
+            {options.omega_lg[k], r.summary.omega, r.summary.initial_cost_ratio,
+             r.summary.num_iterations,
              ComputeMergingAccuracy(r.reconstruction, PosesOf(r), truth, &visibility)});
-        progress.Add();
       }
-      progress.Finish();
       json sweep = {{"entries", json::array()}};
       for (const SweepEntry& e : entries) {
         sweep["entries"].push_back({{"lg_rc", e.lg},
@@ -1269,7 +1295,7 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
       }
       CloudDistancesOptions distance_options;
       distance_options.voxel_size = tau / 2;
-      distance_options.threads = options.threads;
+      distance_options.threads = render::ResolveThreads(options.threads);
       const std::vector<double> taus = CurveThresholds(4 * tau, options.curve_points);
       const std::vector<Eigen::Vector3f> image_cloud =
           GroundSfmPoints(sparse, truth, image_poses.world_from_sfm);

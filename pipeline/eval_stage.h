@@ -192,7 +192,7 @@ struct EvalOptions {
   bool omega_sweep = true;                               // Table omega
   std::vector<int> omega_lg = {-3, -2, -1, 0, 1, 2, 3};  // lg(r_c)
   MergeOptions merge;                                    // for the sweep and the baselines
-  int threads = 2;
+  int threads = 0;  // 0: the process default (render::ResolveThreads); results do not depend on it
   void Check() const;
   nlohmann::json ToJson() const;
 };

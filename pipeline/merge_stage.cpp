@@ -107,27 +107,17 @@ double MeanScale(const Registered& r) {
   return std::exp(log_sum / weight);
 }
 
-double Sigma(const optimize::GeneralizedBaOptions& options, double range) {
-  return options.space_sigma_base + options.space_sigma_per_metre * range;
-}
-
-// sfm_from_scan with the given scale and the rigid part refitted to the inliers (weighted by
-// 1 / sigma^2); the coarse rotation and translation when the fit is degenerate.
-geom::Sim3 RefitUnderScale(const std::vector<optimize::SpaceCorrespondence>& terms,
-                           const geom::Reconstruction& model, const geom::Sim3& coarse,
-                           double scale, const optimize::GeneralizedBaOptions& options) {
-  std::vector<Eigen::Vector3d> source, target;
-  std::vector<double> weights;
-  for (const optimize::SpaceCorrespondence& term : terms) {
-    source.push_back(scale * term.point_in_scan);
-    target.push_back(SfmSide(term, model));
-    const double sigma = Sigma(options, term.range);
-    weights.push_back(1.0 / (sigma * sigma));
-  }
-  const std::optional<geom::Sim3> rigid =
-      optimize::EstimateSim3Weighted(source, target, weights, /*with_scale=*/false);
-  if (!rigid) return geom::Sim3(scale, coarse.rotation, coarse.translation);
-  return geom::Sim3(scale, rigid->rotation, rigid->translation);
+// The coarse similarity under the shared scale, rescaled about the centroid of the scan's inlier
+// laser points so that the scan's matched part stays where registration put it. (Refitting the
+// rigid part to the inliers' SfM sides instead would undo the registration's refinement: most of
+// them are mesh hits, metres off where the SfM is sparse.)
+geom::Sim3 RescaledAboutInliers(const std::vector<optimize::SpaceCorrespondence>& terms,
+                                const geom::Sim3& coarse, double scale) {
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  for (const optimize::SpaceCorrespondence& term : terms) centroid += term.point_in_scan;
+  if (!terms.empty()) centroid /= static_cast<double>(terms.size());
+  return geom::Sim3(scale, coarse.rotation,
+                    coarse.translation + (coarse.scale - scale) * (coarse.rotation * centroid));
 }
 
 std::vector<MergedScan> Scans(const Registered& r, const geom::Reconstruction& before,
@@ -318,10 +308,9 @@ MergeResult ComputeMerge(const MergeInputs& inputs, const MergeOptions& options)
   const double scale = options.solver.refine_scans ? MeanScale(registered) : 0.0;
   for (size_t i = 0; i < registered.scans.size(); ++i) {
     const geom::Sim3& coarse = registered.scans[i]->coarse.sfm_from_scan;
-    sfm_from_scan.push_back(
-        options.solver.refine_scans
-            ? RefitUnderScale(registered.terms[i], inputs.model, coarse, scale, options.solver)
-            : coarse);
+    sfm_from_scan.push_back(options.solver.refine_scans
+                                ? RescaledAboutInliers(registered.terms[i], coarse, scale)
+                                : coarse);
   }
   result.summary = Solve(options.solver, Flatten(registered), &result.reconstruction,
                          &sfm_from_scan, inputs.workspace);

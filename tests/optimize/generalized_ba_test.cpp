@@ -207,6 +207,25 @@ TEST(GeneralizedBa, RecoversPosesPointsAndScansFromNoisyStart) {
   EXPECT_LT(summary.final.space(), summary.initial.space());
 }
 
+// A mesh hit's SfM position is only the match's lift; the new point starts at the laser point under
+// the scan's start, so a hit metres off (a coarse SfM mesh) changes nothing.
+TEST(GeneralizedBa, MeshHitPositionDoesNotDragTheScan) {
+  const Scene scene = MakeScene(1, 0.5, 0.005);
+  Start start = Perturb(scene, 2);
+  Start far = start;
+  for (SpaceCorrespondence& c : far.correspondences) {
+    if (c.point3D_id == geom::kInvalidPoint3DId) c.point_in_sfm += Eigen::Vector3d(10, -4, 2);
+  }
+  RunGeneralizedBundleAdjustment(TestOptions(), start.correspondences, &start.model,
+                                 &start.sfm_from_scan);
+  RunGeneralizedBundleAdjustment(TestOptions(), far.correspondences, &far.model,
+                                 &far.sfm_from_scan);
+  for (size_t i = 0; i < start.sfm_from_scan.size(); ++i) {
+    EXPECT_LT((start.sfm_from_scan[i].translation - far.sfm_from_scan[i].translation).norm(), 1e-9);
+  }
+  EXPECT_LT(Compare(scene, far.model, far.sfm_from_scan).scan1_origin, 0.01);
+}
+
 TEST(GeneralizedBa, SpaceResidualIsInvariantUnderShrinkingTheSfm) {
   const Scene scene = MakeScene(3, 0.5, 0.005);
   const Start start = Perturb(scene, 4);

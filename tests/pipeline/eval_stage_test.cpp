@@ -430,6 +430,26 @@ TEST_F(EvalStageTest, BadInputNamesTheFileAndWritesNothing) {
   EXPECT_FALSE(fs::exists(root_ / "eval"));
 }
 
+TEST_F(EvalStageTest, PlannedScanLeftOutByRegistrationIsMeasuredWithout) {
+  // The third planned station's scan was taken but is not in the merge: t_c = 1/4 is the method's
+  // result without it, and says so.
+  geom::PointCloud c;
+  c.xyz.emplace_back(0.0f, 0.0f, 0.0f);
+  geom::WritePly((root_ / "scans" / "C.ply").string(), c);
+  WriteJsonFile(root_ / "scans" / "C.json", {{"format", "scanmerge-scan-1"}, {"station", 2}});
+  EvalSummary summary;
+  ASSERT_EQ(RunEvalStage(Workspace(root_), Options(), false, &summary), StageOutcome::kRan);
+  const json* tc4 = nullptr;
+  for (const json& m : summary.report["completeness"]["methods"]) {
+    if (m["key"] == "ours_tc_1/4") tc4 = &m;
+  }
+  ASSERT_NE(tc4, nullptr);
+  EXPECT_TRUE((*tc4)["measured"].get<bool>());
+  EXPECT_EQ((*tc4)["scans"], json::array({"B", "A"}));
+  EXPECT_NE((*tc4)["note"].get<std::string>().find("C left out by registration"), std::string::npos)
+      << (*tc4)["note"];
+}
+
 TEST_F(EvalStageTest, MissingMergeAndMalformedPlanAreErrors) {
   const Workspace workspace(root_);
   const fs::path coverage = root_ / "plan" / "coverage.csv";
