@@ -74,12 +74,13 @@ struct GeneralizedBaOptions {
   // Sigma of a laser correspondence in metres: a + b * range.
   double space_sigma_base = 0.01;
   double space_sigma_per_metre = 0.001;
-  // Sigma (SfM units) of a weak prior holding each camera centre near where the SfM put it; 0
-  // turns it off. Images of one station share a centre, so a camera whose points are all seen only
-  // from its own station has a translation no reprojection constrains: without the prior such
-  // cameras wander metres away (seen on the tiny world). Metres of sigma are negligible against
-  // pixel residuals wherever a camera is observable.
-  double camera_center_sigma = 0.5;
+  // Sigma (SfM units) of a prior holding each camera centre near where the SfM put it; 0 turns it
+  // off. Images of one station share a centre, so a camera whose points are all seen only from its
+  // own station has a translation no reprojection constrains: without the prior such cameras
+  // wander metres away (seen on the tiny world), and at 0.5 the small world's ground cameras with
+  // 15-50 observations still moved 0.5 m (camera RMS against truth 13.6 mm in, 70.7 mm out); at
+  // 0.05, the size of an SfM's drift, 23.9 mm. Well-observed cameras move freely within it.
+  double camera_center_sigma = 0.05;
   // A camera with fewer reprojection terms than this keeps its pose: a handful of observations,
   // some of them wrong matches, can turn it by degrees (COLMAP registers no image on so few).
   int min_camera_observations = 15;
