@@ -42,6 +42,9 @@ void Write(const std::string& path, int width, int height, int channels, OIIO::T
   // OpenEXR files get the time of writing (capDate) unless told otherwise: an empty one keeps the
   // same inputs giving the same bytes.
   spec.attribute("DateTime", "");
+  // zlib level 1 instead of 6: a third of the time on noisy renders (the synthetic world writes
+  // thousands), files about 5 % larger, the same pixels.
+  spec.attribute("png:compressionLevel", 1);
   const std::string temp = TempPath(path);
   if (!out->open(temp, spec) || !out->write_image(type, data) || !out->close()) {
     const std::string why = out->geterror();

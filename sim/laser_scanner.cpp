@@ -4,6 +4,8 @@
 #include <random>
 #include <stdexcept>
 
+#include "render/parallel.h"
+
 namespace scanmerge::sim {
 namespace {
 
@@ -12,6 +14,8 @@ constexpr double kDeg = M_PI / 180.0;
 // Laser returns are processed in blocks of whole columns so memory stays bounded for millions of
 // rays.
 constexpr int kColumnsPerBlock = 64;
+// Returns per task when a block's returns are shaded in parallel.
+constexpr size_t kShadeChunk = 4096;
 
 }  // namespace
 
@@ -61,10 +65,13 @@ geom::Scan SimulateScan(const ViewRenderer& renderer, const geom::Rigid3& world_
     sin_el[r] = static_cast<float>(std::sin(el));
   }
 
+  const int threads = render::ResolveThreads(0);
   std::vector<render::Ray> rays;
   std::vector<render::Hit> hits;
   std::vector<Eigen::Vector3f> points;
   std::vector<uint8_t> needs_shadow;
+  std::vector<uint32_t> returns;  // rays of the block with a return, in scan order
+  std::vector<float> ranges;      // their noisy ranges
   for (int c0 = 0; c0 < cols; c0 += kColumnsPerBlock) {
     const int c1 = std::min(cols, c0 + kColumnsPerBlock);
     const size_t n = static_cast<size_t>(c1 - c0) * rows;
@@ -92,27 +99,45 @@ geom::Scan SimulateScan(const ViewRenderer& renderer, const geom::Rigid3& world_
       needs_shadow[i] = (renderer.scene().face_labels[hits[i].prim_id] & kIndoor) == 0;
     }
     const std::vector<uint8_t> shadowed = renderer.SunShadows(points, needs_shadow);
+    // The range noise is one stream in scan order; with it drawn first, the shading can run in
+    // parallel, each return into its own slot.
+    returns.clear();
+    ranges.clear();
     for (size_t i = 0; i < n; ++i) {
       const render::Hit& hit = hits[i];
       if (!hit.valid() || hit.t < options.min_range) continue;
-      const int c = c0 + static_cast<int>(i / rows);
-      const int r = static_cast<int>(i % rows);
       const double range = hit.t;
       const double sigma = options.range_noise + options.range_noise_ppm * 1e-6 * range;
-      const float noisy = static_cast<float>(range + sigma * normal(rng));
-      const Eigen::Vector3f dir_in_scan(cos_el[r] * std::cos(c * 2.0f * float(M_PI) / cols),
-                                        cos_el[r] * std::sin(c * 2.0f * float(M_PI) / cols),
-                                        sin_el[r]);
-      const int face = static_cast<int>(hit.prim_id);
-      const Rgb radiance =
-          renderer.Radiance(face, hit.u, hit.v, rays[i].direction, shadowed[i] != 0);
-      const float incidence = std::abs(hit.normal.dot(rays[i].direction));
-      scan.points.xyz.push_back(noisy * dir_in_scan);
-      scan.points.rgb.push_back(ViewRenderer::ToSrgb8(exposure * radiance));
-      scan.points.intensity.push_back(
-          std::clamp(Luminance(renderer.Albedo(face, hit.u, hit.v)) * incidence, 0.0f, 1.0f));
-      scan.grid_index.push_back(static_cast<uint32_t>(r) * cols + static_cast<uint32_t>(c));
+      returns.push_back(static_cast<uint32_t>(i));
+      ranges.push_back(static_cast<float>(range + sigma * normal(rng)));
     }
+    const size_t first = scan.size();
+    scan.points.xyz.resize(first + returns.size());
+    scan.points.rgb.resize(first + returns.size());
+    scan.points.intensity.resize(first + returns.size());
+    scan.grid_index.resize(first + returns.size());
+    const size_t chunks = (returns.size() + kShadeChunk - 1) / kShadeChunk;
+    render::ParallelFor(chunks, threads, [&](size_t chunk) {
+      const size_t end = std::min(returns.size(), (chunk + 1) * kShadeChunk);
+      for (size_t k = chunk * kShadeChunk; k < end; ++k) {
+        const size_t i = returns[k];
+        const render::Hit& hit = hits[i];
+        const int c = c0 + static_cast<int>(i / rows);
+        const int r = static_cast<int>(i % rows);
+        const Eigen::Vector3f dir_in_scan(cos_el[r] * std::cos(c * 2.0f * float(M_PI) / cols),
+                                          cos_el[r] * std::sin(c * 2.0f * float(M_PI) / cols),
+                                          sin_el[r]);
+        const int face = static_cast<int>(hit.prim_id);
+        const Rgb radiance =
+            renderer.Radiance(face, hit.u, hit.v, rays[i].direction, shadowed[i] != 0);
+        const float incidence = std::abs(hit.normal.dot(rays[i].direction));
+        scan.points.xyz[first + k] = ranges[k] * dir_in_scan;
+        scan.points.rgb[first + k] = ViewRenderer::ToSrgb8(exposure * radiance);
+        scan.points.intensity[first + k] =
+            std::clamp(Luminance(renderer.Albedo(face, hit.u, hit.v)) * incidence, 0.0f, 1.0f);
+        scan.grid_index[first + k] = static_cast<uint32_t>(r) * cols + static_cast<uint32_t>(c);
+      }
+    });
   }
   return scan;
 }

@@ -2,28 +2,29 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <map>
 #include <numeric>
 #include <random>
 #include <stdexcept>
+#include <string>
 #include <thread>
 
+#include <spdlog/spdlog.h>
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
 #include <opencv2/core.hpp>
 #include <opencv2/features2d.hpp>
 
 #include "render/parallel.h"
+#include "sim/descriptor_neighbours.h"
 
 namespace scanmerge::sim {
 namespace {
 
-constexpr int kDescriptorSize = 128;
 constexpr int kCoarseFactor = 8;  // coarse depth maps for pair selection
 constexpr int kOverlapSamples = 100;
-
-using Descriptors = Eigen::Matrix<float, kDescriptorSize, Eigen::Dynamic>;
 
 struct Feature {
   Eigen::Vector2d xy;     // COLMAP pixel coordinates (top-left pixel centre at 0.5, 0.5)
@@ -35,9 +36,12 @@ struct Feature {
 };
 
 struct ImageData {
+  bool filled = false;  // false: a slot of ResizeImages that SetImage has not filled yet
   CapturedView view;
   std::vector<Feature> features;
-  Descriptors descriptors;
+  // SIFT descriptors, kSiftDescriptorSize bytes per feature: OpenCV rounds SIFT's descriptor to
+  // integers 0..255 whether it hands out float or 8-bit ones, so bytes lose nothing.
+  std::vector<uint8_t> descriptors;
   render::Image<float> coarse_depth;
 };
 
@@ -66,6 +70,44 @@ bool InImage(const geom::Camera& camera, const Eigen::Vector2d& xy) {
   return xy.x() >= 0 && xy.y() >= 0 && xy.x() < camera.width && xy.y() < camera.height;
 }
 
+// A ball holding points, to rule out at once the cameras that see none of them.
+struct Ball {
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  double radius = 0.0;
+};
+
+Ball BoundingBall(const std::vector<const Feature*>& features) {
+  Ball ball;
+  for (const Feature* f : features) ball.centre += f->world;
+  ball.centre /= static_cast<double>(features.size());
+  for (const Feature* f : features)
+    ball.radius = std::max(ball.radius, (f->world - ball.centre).norm());
+  return ball;
+}
+
+// True when no point of the ball can pass Project and InImage for a pinhole camera: the ball lies
+// wholly behind the camera, or wholly beyond one of the four planes through the centre that bound
+// the image (x < 0, x > width, y < 0, y > height). The margin (1 mm) is far above the rounding of
+// those tests, so a camera ruled out here really counts none of the points.
+bool OutsideView(const CapturedView& view, const Ball& ball) {
+  const geom::Camera& camera = view.camera;
+  if (camera.HasDistortion()) return false;
+  constexpr double kMargin = 1e-3;
+  const Eigen::Vector3d c = view.cam_from_world * ball.centre;
+  const double reach = ball.radius + kMargin;
+  if (c.z() + reach < 1e-6) return true;
+  const double fx = camera.FocalX(), fy = camera.FocalY();
+  const double cx = camera.PrincipalX(), cy = camera.PrincipalY();
+  const double w = static_cast<double>(camera.width), h = static_cast<double>(camera.height);
+  // Each plane n . p = 0 with the image on its positive side.
+  const Eigen::Vector3d planes[4] = {
+      {fx, 0.0, cx}, {-fx, 0.0, w - cx}, {0.0, fy, cy}, {0.0, -fy, h - cy}};
+  for (const Eigen::Vector3d& n : planes) {
+    if (n.dot(c) < -reach * n.norm()) return true;
+  }
+  return false;
+}
+
 // Pixel fundamental matrix x_b^T F x_a = 0 from the true poses.
 Eigen::Matrix3d FundamentalMatrix(const CapturedView& a, const CapturedView& b) {
   const geom::Rigid3 b_from_a = b.cam_from_world * a.cam_from_world.Inverse();
@@ -82,51 +124,25 @@ double LineDistance(const Eigen::Vector3d& line, const Eigen::Vector2d& xy) {
          std::hypot(line.x(), line.y());
 }
 
-// Mutual nearest neighbours by descriptor distance that pass Lowe's ratio test both ways, from one
-// matrix product: |a - b|^2 = |a|^2 + |b|^2 - 2 a.b. Exhaustive, so the ratio test sees every
-// feature of the other image, as real matching does; returns pairs (feature of a, feature of b).
+// Mutual nearest neighbours by descriptor distance that pass Lowe's ratio test both ways.
+// Exhaustive, so the ratio test sees every feature of the other image, as real matching does;
+// returns pairs (feature of a, feature of b), ascending in a.
 std::vector<std::pair<int, int>> MutualRatioMatches(const ImageData& a, const ImageData& b,
                                                     double ratio) {
-  const Eigen::Index na = a.descriptors.cols(), nb = b.descriptors.cols();
+  const int na = static_cast<int>(a.features.size()), nb = static_cast<int>(b.features.size());
   std::vector<std::pair<int, int>> matches;
   if (na < 2 || nb < 2) return matches;
-  Eigen::MatrixXf d2 = -2.0f * (a.descriptors.transpose() * b.descriptors);
-  d2.colwise() += a.descriptors.colwise().squaredNorm().transpose();
-  d2.rowwise() += b.descriptors.colwise().squaredNorm();
+  thread_local std::vector<NearestDescriptors> of_a, of_b;
+  DescriptorNeighbours(a.descriptors, b.descriptors, &of_a, &of_b);
+  // The distances are integers below 2^24, so as floats they are exact and the test is the one a
+  // float distance matrix gives.
   const float ratio2 = static_cast<float>(ratio * ratio);
-  // Best and second best of each column (features of b against all of a).
-  std::vector<int> best_of_b(nb, -1);
-  for (Eigen::Index j = 0; j < nb; ++j) {
-    float d1 = std::numeric_limits<float>::infinity(), dd2 = d1;
-    int arg = -1;
-    for (Eigen::Index i = 0; i < na; ++i) {
-      const float d = d2(i, j);
-      if (d < d1) {
-        dd2 = d1;
-        d1 = d;
-        arg = static_cast<int>(i);
-      } else if (d < dd2) {
-        dd2 = d;
-      }
-    }
-    if (d1 < ratio2 * dd2) best_of_b[j] = arg;
-  }
-  for (Eigen::Index i = 0; i < na; ++i) {
-    float d1 = std::numeric_limits<float>::infinity(), dd2 = d1;
-    int arg = -1;
-    for (Eigen::Index j = 0; j < nb; ++j) {
-      const float d = d2(i, j);
-      if (d < d1) {
-        dd2 = d1;
-        d1 = d;
-        arg = static_cast<int>(j);
-      } else if (d < dd2) {
-        dd2 = d;
-      }
-    }
-    if (arg >= 0 && d1 < ratio2 * dd2 && best_of_b[arg] == static_cast<int>(i)) {
-      matches.push_back({static_cast<int>(i), arg});
-    }
+  auto passes = [&](const NearestDescriptors& n) {
+    return static_cast<float>(n.best) < ratio2 * static_cast<float>(n.second);
+  };
+  for (int i = 0; i < na; ++i) {
+    const int j = of_a[i].arg;
+    if (passes(of_a[i]) && passes(of_b[j]) && of_b[j].arg == i) matches.push_back({i, j});
   }
   return matches;
 }
@@ -233,7 +249,10 @@ SfmSimulator::SfmSimulator(const SfmSimulatorOptions& options) : impl_(std::make
   options.Check();
   impl_->options = options;
   impl_->options.threads = render::ResolveThreads(options.threads);
-  impl_->sift = cv::SIFT::create(options.max_features, 3, options.contrast_threshold);
+  // 8-bit descriptors: the values OpenCV's float ones hold (it rounds them to 0..255), at a quarter
+  // of the memory. detectAndCompute changes no state, so the threads of SetImage share the object.
+  impl_->sift = cv::SIFT::create(options.max_features, 3, options.contrast_threshold,
+                                 /*edgeThreshold=*/10, /*sigma=*/1.6, CV_8U);
 }
 
 SfmSimulator::~SfmSimulator() = default;
@@ -241,6 +260,17 @@ SfmSimulator::~SfmSimulator() = default;
 size_t SfmSimulator::NumImages() const { return impl_->images.size(); }
 
 void SfmSimulator::AddImage(const CapturedView& view, const RenderedView& rendered) {
+  ResizeImages(impl_->images.size() + 1);
+  SetImage(impl_->images.size() - 1, view, rendered);
+}
+
+void SfmSimulator::ResizeImages(size_t num_images) { impl_->images.resize(num_images); }
+
+void SfmSimulator::SetImage(size_t index, const CapturedView& view, const RenderedView& rendered) {
+  if (index >= impl_->images.size()) {
+    throw std::out_of_range("SfmSimulator::SetImage: slot " + std::to_string(index) + " of " +
+                            std::to_string(impl_->images.size()));
+  }
   const int w = rendered.rgb.width, h = rendered.rgb.height;
   cv::Mat grey(h, w, CV_8U);
   for (int y = 0; y < h; ++y) {
@@ -257,7 +287,7 @@ void SfmSimulator::AddImage(const CapturedView& view, const RenderedView& render
   ImageData data;
   data.view = view;
   data.features.reserve(keypoints.size());
-  data.descriptors.resize(kDescriptorSize, static_cast<Eigen::Index>(keypoints.size()));
+  data.descriptors.resize(keypoints.size() * kSiftDescriptorSize);
   const Eigen::Matrix3d world_from_cam =
       view.cam_from_world.rotation.conjugate().toRotationMatrix();
   const Eigen::Vector3d centre = view.cam_from_world.Origin();
@@ -293,8 +323,8 @@ void SfmSimulator::AddImage(const CapturedView& view, const RenderedView& render
       f.world = Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
     }
     data.features.push_back(f);
-    for (int d = 0; d < kDescriptorSize; ++d)
-      data.descriptors(d, k) = descriptors.at<float>(static_cast<int>(k), d);
+    std::copy_n(descriptors.ptr<uint8_t>(static_cast<int>(k)), kSiftDescriptorSize,
+                &data.descriptors[k * kSiftDescriptorSize]);
   }
   const int cw = (w + kCoarseFactor - 1) / kCoarseFactor,
             ch = (h + kCoarseFactor - 1) / kCoarseFactor;
@@ -306,7 +336,8 @@ void SfmSimulator::AddImage(const CapturedView& view, const RenderedView& render
                          std::min(h - 1, y * kCoarseFactor + kCoarseFactor / 2));
     }
   }
-  impl_->images.push_back(std::move(data));
+  data.filled = true;
+  impl_->images[index] = std::move(data);
 }
 
 SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
@@ -316,7 +347,18 @@ SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
   SfmResult result;
   SfmSummary& summary = result.summary;
   summary.num_images = n;
+  for (int i = 0; i < n; ++i) {
+    if (!images[i].filled) {
+      throw std::logic_error("SfmSimulator: image slot " + std::to_string(i) + " was never set");
+    }
+  }
   for (const ImageData& image : images) summary.num_features += image.features.size();
+
+  using Clock = std::chrono::steady_clock;
+  const Clock::time_point start = Clock::now();
+  auto seconds_since = [](Clock::time_point t) {
+    return std::chrono::duration<double>(Clock::now() - t).count();
+  };
 
   // 1. Pairs: the share of A's feature points that B sees unoccluded, averaged both ways.
   std::vector<std::vector<float>> visible(n, std::vector<float>(n, 0.0f));
@@ -328,9 +370,11 @@ SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
       if (a.features[k].HasPoint()) samples.push_back(&a.features[k]);
     }
     if (samples.empty()) return;
+    const Ball ball = BoundingBall(samples);
     for (int ib = 0; ib < n; ++ib) {
       if (ib == static_cast<int>(ia)) continue;
       const ImageData& b = images[ib];
+      if (OutsideView(b.view, ball)) continue;  // visible stays 0, as the samples would give
       int seen = 0;
       for (const Feature* f : samples) {
         Eigen::Vector2d xy;
@@ -367,6 +411,9 @@ SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
   }
   summary.num_pairs = pairs.size();
 
+  const double pair_seconds = seconds_since(start);
+  const Clock::time_point matching_start = Clock::now();
+
   // 2. Guided matching with ratio and mutual tests, then the epipolar verification.
   std::vector<PairMatches> pair_matches(pairs.size());
   render::ParallelFor(pairs.size(), options.threads, [&](size_t p) {
@@ -401,6 +448,9 @@ SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
     // As COLMAP's two-view verification, a pair with too few inliers is no pair.
     if (static_cast<int>(out.matches.size()) < options.min_pair_inliers) out.matches.clear();
   });
+
+  const double matching_seconds = seconds_since(matching_start);
+  const Clock::time_point tracks_start = Clock::now();
 
   // 3. Tracks: connected features, at most one per image (the lowest feature id wins a conflict).
   std::vector<uint32_t> offset(n + 1, 0);
@@ -573,6 +623,11 @@ SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
   summary.mean_track_length =
       summary.num_points == 0 ? 0.0 : double(summary.num_observations) / summary.num_points;
   summary.noise_estimate = sum_dof > 0 ? std::sqrt(sum_r2 / sum_dof) : 0.0;
+  spdlog::info(
+      "sfm: {} images: pairs {:.1f} s, matching {} pairs {:.1f} s, tracks and {} points "
+      "{:.1f} s",
+      n, pair_seconds, pairs.size(), matching_seconds, summary.num_points,
+      seconds_since(tracks_start));
   return result;
 }
 

@@ -75,12 +75,19 @@ class SfmSimulator {
   explicit SfmSimulator(const SfmSimulatorOptions& options);
   ~SfmSimulator();
 
-  // Extracts the features of one image; the image itself can be dropped afterwards. Views must
-  // share a camera object per rig: images with equal intrinsics get one COLMAP camera.
+  // Extracts the features of one image and appends it; the image itself can be dropped
+  // afterwards. Views must share a camera object per rig: images with equal intrinsics get one
+  // COLMAP camera.
   void AddImage(const CapturedView& view, const RenderedView& rendered);
+  // For extraction in parallel: ResizeImages(n) makes n empty image slots, SetImage(i, ...) fills
+  // slot i as AddImage would; SetImage may run concurrently for distinct slots. Throws
+  // std::out_of_range for a slot past the end.
+  void ResizeImages(size_t num_images);
+  void SetImage(size_t index, const CapturedView& view, const RenderedView& rendered);
   size_t NumImages() const;
 
-  // Pairs, matches, tracks and triangulation; `error` maps the true poses to SfM poses.
+  // Pairs, matches, tracks and triangulation; `error` maps the true poses to SfM poses. Throws
+  // std::logic_error when a slot of ResizeImages was never filled.
   SfmResult Reconstruct(const SfmError& error) const;
 
  private:

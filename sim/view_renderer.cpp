@@ -2,32 +2,41 @@
 
 #include <algorithm>
 #include <cmath>
+#include <mutex>
 #include <stdexcept>
+#include <utility>
+#include <vector>
 
 #include "render/camera_rays.h"
+#include "sim/srgb.h"
 
 namespace scanmerge::sim {
 namespace {
 
-// A standard normal value from a hash of (seed, a, b): Box-Muller on two hashed uniforms.
-float HashNormal(uint64_t seed, uint32_t a, uint32_t b) {
-  const uint32_t s = Hash(static_cast<uint32_t>(seed) ^ Hash(static_cast<uint32_t>(seed >> 32)));
-  const uint32_t h1 = Hash(static_cast<int32_t>(a), static_cast<int32_t>(b), s);
+// The 32-bit key of a 64-bit noise seed.
+uint32_t NoiseKey(uint64_t seed) {
+  return Hash(static_cast<uint32_t>(seed) ^ Hash(static_cast<uint32_t>(seed >> 32)));
+}
+
+// A standard normal value from a hash of (key, a, b): Box-Muller on two hashed uniforms.
+float HashNormal(uint32_t key, uint32_t a, uint32_t b) {
+  const uint32_t h1 = Hash(static_cast<int32_t>(a), static_cast<int32_t>(b), key);
   const uint32_t h2 = Hash(h1 ^ 0x9e3779b9u);
   const float u1 = (static_cast<float>(h1 >> 8) + 0.5f) * (1.0f / 16777216.0f);
   const float u2 = static_cast<float>(h2 >> 8) * (1.0f / 16777216.0f);
   return std::sqrt(-2.0f * std::log(u1)) * std::cos(2.0f * static_cast<float>(M_PI) * u2);
 }
 
-float SrgbEncode(float linear) {
-  linear = std::clamp(linear, 0.0f, 1.0f);
-  return linear <= 0.0031308f ? 12.92f * linear : 1.055f * std::pow(linear, 1.0f / 2.4f) - 0.055f;
-}
-
 // Offset along the shadow ray for rays leaving a surface, so they do not hit it again.
 constexpr float kSurfaceOffset = 1e-3f;
 
 }  // namespace
+
+struct ViewRenderer::DirectionCache {
+  std::mutex mutex;
+  std::vector<std::pair<geom::Camera, std::shared_ptr<const render::Image<Eigen::Vector3f>>>>
+      entries;
+};
 
 void ViewRenderOptions::Check() const {
   if (!(outdoor_exposure > 0) || !(indoor_brightness > 0) || !(shot_noise >= 0) ||
@@ -41,8 +50,27 @@ ViewRenderer::ViewRenderer(const Scene& scene, const render::RayCaster& caster,
     : scene_(scene),
       caster_(caster),
       options_(options),
-      sun_(scene.lighting.sun_direction.normalized().cast<float>()) {
+      sun_(scene.lighting.sun_direction.normalized().cast<float>()),
+      directions_(std::make_shared<DirectionCache>()) {
   options.Check();
+  face_normals_.reserve(scene.mesh.NumFaces());
+  for (size_t f = 0; f < scene.mesh.NumFaces(); ++f)
+    face_normals_.push_back(scene.mesh.FaceNormal(f).cast<float>());
+}
+
+std::shared_ptr<const render::Image<Eigen::Vector3f>> ViewRenderer::Directions(
+    const geom::Camera& camera) const {
+  std::lock_guard<std::mutex> lock(directions_->mutex);
+  for (const auto& [known, directions] : directions_->entries) {
+    if (known.model == camera.model && known.width == camera.width &&
+        known.height == camera.height && known.params == camera.params) {
+      return directions;
+    }
+  }
+  auto directions =
+      std::make_shared<const render::Image<Eigen::Vector3f>>(render::CameraRayDirections(camera));
+  directions_->entries.emplace_back(camera, directions);
+  return directions;
 }
 
 float ViewRenderer::Exposure(bool indoor) const {
@@ -71,7 +99,7 @@ Rgb ViewRenderer::Radiance(int face, float u, float v, const Eigen::Vector3f& ra
   const Material& material = scene_.materials[scene_.mesh.material_ids[face]];
   const Rgb albedo = Albedo(face, u, v);
   if (material.emissive) return albedo;
-  Eigen::Vector3f n = scene_.mesh.FaceNormal(face).cast<float>();
+  Eigen::Vector3f n = face_normals_[face];
   if (n.dot(ray_direction) > 0) n = -n;
   const Lighting& light = scene_.lighting;
   // Hemisphere ambient: surfaces facing up see more sky.
@@ -104,14 +132,12 @@ std::vector<uint8_t> ViewRenderer::SunShadows(std::span<const Eigen::Vector3f> p
 }
 
 geom::Rgb8 ViewRenderer::ToSrgb8(const Rgb& exposed) {
-  geom::Rgb8 out;
-  for (int c = 0; c < 3; ++c)
-    out[c] = static_cast<uint8_t>(std::lround(255.0f * SrgbEncode(exposed[c])));
-  return out;
+  return {SrgbByte(exposed[0]), SrgbByte(exposed[1]), SrgbByte(exposed[2])};
 }
 
 RenderedView ViewRenderer::Render(const CapturedView& view, uint64_t seed) const {
-  const render::Image<Eigen::Vector3f> directions = render::CameraRayDirections(view.camera);
+  const std::shared_ptr<const render::Image<Eigen::Vector3f>> cached = Directions(view.camera);
+  const render::Image<Eigen::Vector3f>& directions = *cached;
   const render::Image<render::Hit> hits =
       render::CastCameraHits(caster_, directions, view.cam_from_world);
   const int w = hits.width, h = hits.height;
@@ -119,12 +145,13 @@ RenderedView ViewRenderer::Render(const CapturedView& view, uint64_t seed) const
   const Eigen::Quaternionf world_from_cam = view.cam_from_world.rotation.conjugate().cast<float>();
   const Eigen::Vector3f centre = view.cam_from_world.Origin().cast<float>();
 
+  std::vector<Eigen::Vector3f> world_directions(n);
   std::vector<Eigen::Vector3f> points(n);
   std::vector<uint8_t> needs_shadow(n, 0);
   for (size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3f& dir = world_directions[i] = world_from_cam * directions.pixels[i];
     const render::Hit& hit = hits.pixels[i];
     if (!hit.valid()) continue;
-    const Eigen::Vector3f dir = world_from_cam * directions.pixels[i];
     points[i] = centre + hit.t * dir;
     needs_shadow[i] = options_.shadows && (scene_.face_labels[hit.prim_id] & kIndoor) == 0;
   }
@@ -140,9 +167,10 @@ RenderedView ViewRenderer::Render(const CapturedView& view, uint64_t seed) const
   uint32_t name_hash = 2166136261u;
   for (const char ch : view.name) name_hash = (name_hash ^ static_cast<uint8_t>(ch)) * 16777619u;
   const uint32_t view_key = Hash(name_hash);
+  const uint32_t noise_key = NoiseKey(seed);
   for (size_t i = 0; i < n; ++i) {
     const render::Hit& hit = hits.pixels[i];
-    const Eigen::Vector3f dir = world_from_cam * directions.pixels[i];
+    const Eigen::Vector3f& dir = world_directions[i];
     Rgb radiance;
     if (hit.valid()) {
       radiance = Radiance(static_cast<int>(hit.prim_id), hit.u, hit.v, dir, shadowed[i] != 0);
@@ -156,7 +184,7 @@ RenderedView ViewRenderer::Render(const CapturedView& view, uint64_t seed) const
       const float signal = std::max(value[c], 0.0f);
       const float sigma = std::sqrt(options_.shot_noise * options_.shot_noise * signal * gain +
                                     options_.read_noise * options_.read_noise * gain * gain);
-      value[c] += sigma * HashNormal(seed, view_key, static_cast<uint32_t>(i * 3 + c));
+      value[c] += sigma * HashNormal(noise_key, view_key, static_cast<uint32_t>(i * 3 + c));
     }
     out.rgb.pixels[i] = ToSrgb8(value);
   }

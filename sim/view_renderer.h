@@ -5,6 +5,8 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
+#include <vector>
 
 #include "render/image.h"
 #include "render/ray_caster.h"
@@ -40,6 +42,7 @@ class ViewRenderer {
   ViewRenderer(const Scene& scene, const render::RayCaster& caster,
                const ViewRenderOptions& options = {});
 
+  // Safe to call from several threads at once.
   RenderedView Render(const CapturedView& view, uint64_t seed) const;
 
   // Linear radiance leaving face `face` at barycentrics (u, v) towards a viewer along
@@ -64,10 +67,18 @@ class ViewRenderer {
   const render::RayCaster& caster() const { return caster_; }
 
  private:
+  struct DirectionCache;
+  // The camera-frame viewing directions of a camera's pixels, made once per set of intrinsics (a
+  // rig's images share theirs).
+  std::shared_ptr<const render::Image<Eigen::Vector3f>> Directions(
+      const geom::Camera& camera) const;
+
   const Scene& scene_;
   const render::RayCaster& caster_;
   ViewRenderOptions options_;
   Eigen::Vector3f sun_;
+  std::vector<Eigen::Vector3f> face_normals_;  // the mesh's, made once: shading needs one a pixel
+  std::shared_ptr<DirectionCache> directions_;
 };
 
 }  // namespace scanmerge::sim

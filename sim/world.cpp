@@ -19,6 +19,7 @@
 #include "geom/progress.h"
 #include "geom/ptx.h"
 #include "render/image_io.h"
+#include "render/parallel.h"
 #include "render/ray_caster.h"
 #include "sim/temple.h"
 
@@ -248,19 +249,24 @@ WorldSummary SimulateWorkspace(const WorldOptions& options, const fs::path& work
   fs::create_directories(partial / "sparse");
   fs::create_directories(partial / "truth");
 
-  render::RayCaster caster(std::span<const geom::Mesh>(&scene.mesh, 1));
+  // One thread per image, images in parallel: the caster's own threads would leave the shading,
+  // the PNG encoding and SIFT (most of the time) on one core.
+  render::RayCasterOptions caster_options;
+  caster_options.threads = 1;
+  render::RayCaster caster(std::span<const geom::Mesh>(&scene.mesh, 1), caster_options);
   const ViewRenderer renderer(scene, caster, options.render);
   SfmSimulatorOptions sfm_options;
   sfm_options.max_features = world.max_features;
   SfmSimulator sfm(sfm_options);
+  sfm.ResizeImages(world.views.size());
   {
     geom::Progress progress("render + SIFT", world.views.size());
-    for (size_t i = 0; i < world.views.size(); ++i) {
+    render::ParallelFor(world.views.size(), render::ResolveThreads(0), [&](size_t i) {
       const RenderedView rendered = renderer.Render(world.views[i], options.seed * 1000003 + i);
       render::WriteImage((partial / "images" / world.views[i].name).string(), rendered.rgb);
-      sfm.AddImage(world.views[i], rendered);
+      sfm.SetImage(i, world.views[i], rendered);
       progress.Add();
-    }
+    });
   }
   const Eigen::AlignedBox3d& bounds = scene.bounds;
   const Eigen::Vector3d anchor =

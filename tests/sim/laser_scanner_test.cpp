@@ -9,6 +9,7 @@
 
 #include <gtest/gtest.h>
 
+#include "render/parallel.h"
 #include "render/ray_caster.h"
 #include "sim/scene.h"
 #include "sim/texture.h"
@@ -275,6 +276,22 @@ TEST(LaserScanner, DeterministicForASeed) {
   EXPECT_EQ(a.grid_index, b.grid_index);
   ASSERT_EQ(a.grid_index, c.grid_index);  // the same cells, other noise
   EXPECT_NE(a.points.xyz, c.points.xyz);
+}
+
+TEST(LaserScanner, ThreadCountDoesNotChangeTheScan) {
+  Room room;
+  const LaserScannerOptions options = Coarse(1.0);
+  const geom::Rigid3 pose = Pose(30.0, 1.0, Vector3d(0, 0, 1.5));
+  render::SetDefaultThreads(1);
+  const geom::Scan one = SimulateScan(*room.world.renderer, pose, false, options, 9);
+  render::SetDefaultThreads(2);
+  const geom::Scan two = SimulateScan(*room.world.renderer, pose, false, options, 9);
+  render::SetDefaultThreads(0);
+  ASSERT_GT(one.size(), 10000u);  // several of the parallel shading's chunks
+  EXPECT_EQ(one.points.xyz, two.points.xyz);
+  EXPECT_EQ(one.points.rgb, two.points.rgb);
+  EXPECT_EQ(one.points.intensity, two.points.intensity);
+  EXPECT_EQ(one.grid_index, two.grid_index);
 }
 
 TEST(PerturbPrior, LevelWithHeadingAndPositionErrorsOfTheConfiguredSigma) {

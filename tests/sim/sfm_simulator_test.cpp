@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -291,6 +292,54 @@ TEST(SfmSimulator, DeterministicAtAnyThreadCount) {
     EXPECT_EQ(one.truth[i].world, two.truth[i].world);
     EXPECT_EQ(one.truth[i].consistent, two.truth[i].consistent);
   }
+}
+
+// Writes a model to a folder and returns its three files' bytes.
+std::vector<std::string> ModelBytes(const geom::Reconstruction& model, const std::string& folder) {
+  geom::WriteColmapBinary(model, folder);
+  std::vector<std::string> bytes;
+  for (const char* file : {"cameras.bin", "images.bin", "points3D.bin"})
+    bytes.push_back(testing::ReadBytes(folder + "/" + file));
+  return bytes;
+}
+
+TEST(SfmSimulator, ImagesSetFromThreadsInAnyOrderGiveTheSameModel) {
+  const TwoWalls& walls = Walls();
+  const SfmErrorOptions error_options;
+  const SfmError error(error_options, Vector3d(0, -6, 1.5), 10.0, 6);
+  const SfmResult in_order = Simulate(Options(), error);
+
+  SfmSimulator simulator(Options());
+  const size_t n = walls.views.size();
+  simulator.ResizeImages(n);
+  EXPECT_EQ(simulator.NumImages(), n);
+  // Two threads, one on the even slots and one on the odd, both from the back.
+  std::vector<std::thread> threads;
+  for (size_t parity = 0; parity < 2; ++parity) {
+    threads.emplace_back([&, parity] {
+      for (size_t i = n; i-- > 0;) {
+        if (i % 2 == parity) simulator.SetImage(i, walls.views[i], walls.rendered[i]);
+      }
+    });
+  }
+  for (std::thread& t : threads) t.join();
+  const SfmResult in_parallel = simulator.Reconstruct(error);
+  ASSERT_GT(in_order.summary.num_points, 100u);
+  testing::ScopedTempDir dir;
+  EXPECT_EQ(ModelBytes(in_order.model, dir.File("in_order")),
+            ModelBytes(in_parallel.model, dir.File("in_parallel")));
+  EXPECT_EQ(in_order.summary.num_verified, in_parallel.summary.num_verified);
+}
+
+TEST(SfmSimulator, SlotsMustBeInRangeAndFilled) {
+  const TwoWalls& walls = Walls();
+  SfmSimulator simulator(Options());
+  simulator.ResizeImages(2);
+  EXPECT_THROW(simulator.SetImage(2, walls.views[0], walls.rendered[0]), std::out_of_range);
+  simulator.SetImage(1, walls.views[1], walls.rendered[1]);
+  EXPECT_THROW(simulator.Reconstruct(NoDrift()), std::logic_error);  // slot 0 never set
+  simulator.SetImage(0, walls.views[0], walls.rendered[0]);
+  EXPECT_EQ(simulator.Reconstruct(NoDrift()).summary.num_images, 2);
 }
 
 TEST(SfmSimulator, RejectsBadOptions) {

@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <limits>
 #include <memory>
+#include <thread>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -450,6 +451,32 @@ TEST(ViewRenderer, ThreadCountDoesNotChangeTheImage) {
   EXPECT_EQ(a.rgb.pixels, b.rgb.pixels);
   EXPECT_EQ(a.depth.pixels, b.depth.pixels);
   EXPECT_EQ(a.face_id.pixels, b.face_id.pixels);
+}
+
+TEST(ViewRenderer, ConcurrentRendersOfTwoCamerasAreTheSerialOnes) {
+  TexturedWall wall;
+  CapturedView wide = wall.view;
+  wide.name = "wide.png";
+  wide.camera = geom::Camera::Pinhole(2, 90, 60, 40.0, 40.0, 45.0, 30.0);
+  const std::vector<CapturedView> views = {wall.view, wide, wall.view, wide};
+  // Serial, each on a renderer of its own (nothing cached between them).
+  std::vector<RenderedView> serial;
+  for (size_t i = 0; i < views.size(); ++i)
+    serial.push_back(ViewRenderer(wall.world.scene, *wall.world.caster).Render(views[i], 20 + i));
+  // Concurrent, on one renderer whose cache of viewing directions the threads share.
+  const ViewRenderer shared(wall.world.scene, *wall.world.caster);
+  std::vector<RenderedView> concurrent(views.size());
+  std::vector<std::thread> threads;
+  for (size_t i = 0; i < views.size(); ++i)
+    threads.emplace_back([&, i] { concurrent[i] = shared.Render(views[i], 20 + i); });
+  for (std::thread& t : threads) t.join();
+  for (size_t i = 0; i < views.size(); ++i) {
+    EXPECT_EQ(serial[i].rgb.pixels, concurrent[i].rgb.pixels) << i;
+    EXPECT_EQ(serial[i].depth.pixels, concurrent[i].depth.pixels) << i;
+    EXPECT_EQ(serial[i].face_id.pixels, concurrent[i].face_id.pixels) << i;
+  }
+  EXPECT_EQ(concurrent[1].rgb.width, 90);
+  EXPECT_EQ(concurrent[0].rgb.width, wall.view.camera.width);
 }
 
 TEST(ViewRenderer, RejectsBadOptions) {

@@ -38,9 +38,11 @@ TEST(WorldDeterminism, SameSeedSameBytes) {
       "colmap model_analyzer --path " + (dir.path() / "a" / "sparse").string(), &code);
   ASSERT_EQ(code, 0) << output;
   const geom::Reconstruction model = geom::ReadColmapModel((dir.path() / "a" / "sparse").string());
-  EXPECT_NE(output.find("Registered images: " + std::to_string(model.images.size())), std::string::npos)
+  EXPECT_NE(output.find("Registered images: " + std::to_string(model.images.size())),
+            std::string::npos)
       << output;
-  EXPECT_NE(output.find("Points: " + std::to_string(model.points3D.size())), std::string::npos) << output;
+  EXPECT_NE(output.find("Points: " + std::to_string(model.points3D.size())), std::string::npos)
+      << output;
 }
 
 }  // namespace
