@@ -42,6 +42,29 @@ class CameraCenterPriorCost {
   double sigma_;
 };
 
+// 2 vec(q q_0^-1) / sigma: the rotation's angle-axis offset from q_0 (small angles), radians.
+class CameraRotationPriorCost {
+ public:
+  CameraRotationPriorCost(const Eigen::Quaterniond& rotation, double sigma)
+      : inverse_(rotation.conjugate()), sigma_(sigma) {}
+  static ceres::CostFunction* Create(const Eigen::Quaterniond& rotation, double sigma) {
+    return new ceres::AutoDiffCostFunction<CameraRotationPriorCost, 3, 4>(
+        new CameraRotationPriorCost(rotation, sigma));
+  }
+  template <typename T>
+  bool operator()(const T* rotation, T* residual) const {
+    const Eigen::Map<const Eigen::Quaternion<T>> q(rotation);
+    const Eigen::Quaternion<T> offset = q * inverse_.cast<T>();
+    const T sign = offset.w() < T(0) ? T(-1) : T(1);
+    for (int i = 0; i < 3; ++i) residual[i] = T(2) * sign * offset.vec()[i] / T(sigma_);
+    return true;
+  }
+
+ private:
+  Eigen::Quaterniond inverse_;
+  double sigma_;
+};
+
 // E_R: a pixel against the projection of X_k by camera j; intrinsics are constants of the functor.
 class ReprojectionCost {
  public:
@@ -183,6 +206,8 @@ void GeneralizedBaOptions::Check() const {
         "space_sigma_per_metre must be >= 0");
   check(std::isfinite(camera_center_sigma) && camera_center_sigma >= 0.0,
         "camera_center_sigma must be >= 0");
+  check(std::isfinite(camera_rotation_sigma_deg) && camera_rotation_sigma_deg >= 0.0,
+        "camera_rotation_sigma_deg must be >= 0");
   check(min_camera_observations >= 0, "min_camera_observations must be >= 0");
   check(max_num_iterations >= 0, "max_num_iterations must be >= 0");
   check(std::isfinite(function_tolerance) && function_tolerance >= 0.0 &&
@@ -389,6 +414,12 @@ GeneralizedBaSummary RunGeneralizedBundleAdjustment(
       problem.AddResidualBlock(
           CameraCenterPriorCost::Create(image.cam_from_world.Origin(), options.camera_center_sigma),
           nullptr, q, image.cam_from_world.translation.data());
+    }
+    if (options.camera_rotation_sigma_deg > 0.0) {
+      problem.AddResidualBlock(
+          CameraRotationPriorCost::Create(image.cam_from_world.rotation,
+                                          options.camera_rotation_sigma_deg * M_PI / 180.0),
+          nullptr, q);
     }
     ++summary.num_images;
   }

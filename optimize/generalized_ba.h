@@ -81,6 +81,11 @@ struct GeneralizedBaOptions {
   // 15-50 observations still moved 0.5 m (camera RMS against truth 13.6 mm in, 70.7 mm out); at
   // 0.05, the size of an SfM's drift, 23.9 mm. Well-observed cameras move freely within it.
   double camera_center_sigma = 0.05;
+  // Sigma (degrees) of the same prior on each camera's rotation; 0 turns it off. The images of a
+  // few neighbouring stations that share points only among themselves form a block that can turn
+  // about its centres with its points (the small world: 5 deg, a well-triangulated point moved
+  // 0.87 m with sub-pixel residuals). An SfM's rotations are good to a few hundredths of a degree.
+  double camera_rotation_sigma_deg = 0.2;
   // A camera with fewer reprojection terms than this keeps its pose: a handful of observations,
   // some of them wrong matches, can turn it by degrees (COLMAP registers no image on so few).
   int min_camera_observations = 15;

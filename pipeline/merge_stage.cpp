@@ -23,8 +23,12 @@ std::string CorrespondenceKey(size_t index, const char* member) {
 }
 
 // The inlier correspondences of one registered scan, as solver terms for scan `scan_index`.
+// A track point counts as the laser point's SfM side only within max_track_distance of it under
+// the coarse pose (MergeOptions).
 std::vector<optimize::SpaceCorrespondence> InlierTerms(const MergeInputs::Scan& scan,
-                                                       int scan_index) {
+                                                       int scan_index,
+                                                       const geom::Reconstruction& model,
+                                                       double max_track_distance) {
   std::vector<optimize::SpaceCorrespondence> terms;
   auto add = [&](const std::vector<int>& indices, optimize::SpaceTermKind kind) {
     for (int index : indices) {
@@ -32,8 +36,14 @@ std::vector<optimize::SpaceCorrespondence> InlierTerms(const MergeInputs::Scan& 
       optimize::SpaceCorrespondence term;
       term.kind = kind;
       term.scan = scan_index;
-      term.point3D_id = c.source == SfmPointSource::kTrack ? static_cast<uint64_t>(c.point3D_id)
-                                                           : geom::kInvalidPoint3DId;
+      term.point3D_id = geom::kInvalidPoint3DId;
+      if (c.source == SfmPointSource::kTrack) {
+        const geom::Point3D* point = model.points3D.Find(static_cast<uint64_t>(c.point3D_id));
+        if (point != nullptr && (scan.coarse.sfm_from_scan * c.point_in_scan - point->xyz).norm() <=
+                                    max_track_distance) {
+          term.point3D_id = point->point3D_id;
+        }
+      }
       term.image_id = static_cast<uint32_t>(c.image_id);
       term.xy_captured = c.xy_captured;
       term.point_in_sfm = c.point_in_sfm;
@@ -73,15 +83,15 @@ struct Registered {
   std::vector<LeftOutScan> left_out;
 };
 
-Registered SelectRegistered(const MergeInputs& inputs) {
+Registered SelectRegistered(const MergeInputs& inputs, const MergeOptions& options) {
   Registered r;
   for (const MergeInputs::Scan& scan : inputs.scans) {
     if (scan.coarse.status != CoarseStatus::kRegistered) {
       r.left_out.push_back({scan.name, scan.coarse.reason});
       continue;
     }
-    std::vector<optimize::SpaceCorrespondence> terms =
-        InlierTerms(scan, static_cast<int>(r.scans.size()));
+    std::vector<optimize::SpaceCorrespondence> terms = InlierTerms(
+        scan, static_cast<int>(r.scans.size()), inputs.model, options.max_track_distance);
     if (terms.empty()) {
       r.left_out.push_back({scan.name, "registered without inlier correspondences"});
       continue;
@@ -187,13 +197,18 @@ void MergeOptions::Check() const {
     throw Error("", "merge options", e.what());
   }
   if (normal_neighbors < 3) throw Error("", "merge options", "normal_neighbors must be >= 3");
+  if (!(std::isfinite(max_track_distance) && max_track_distance > 0.0)) {
+    throw Error("", "merge options", "max_track_distance must be finite and > 0");
+  }
 }
 
 nlohmann::json MergeOptions::ToJson() const {
-  return {{"omega", solver.omega},
+  return {{"max_track_distance", max_track_distance},
+          {"omega", solver.omega},
           {"cost_ratio", solver.cost_ratio},
           {"huber_delta", solver.huber_delta},
           {"camera_center_sigma", solver.camera_center_sigma},
+          {"camera_rotation_sigma_deg", solver.camera_rotation_sigma_deg},
           {"min_camera_observations", solver.min_camera_observations},
           {"reprojection_sigma_px", solver.reprojection_sigma_px},
           {"space_sigma_base", solver.space_sigma_base},
@@ -300,7 +315,7 @@ MergeInputs LoadMergeInputs(const Workspace& workspace) {
 
 MergeResult ComputeMerge(const MergeInputs& inputs, const MergeOptions& options) {
   options.Check();
-  const Registered registered = SelectRegistered(inputs);
+  const Registered registered = SelectRegistered(inputs, options);
   MergeResult result;
   result.left_out = registered.left_out;
   result.reconstruction = inputs.model;
@@ -338,7 +353,7 @@ const char* ToString(MergeBaseline baseline) {
 MergeResult ComputeBaseline(const MergeInputs& inputs, MergeBaseline baseline,
                             const MergeOptions& options) {
   options.Check();
-  const Registered registered = SelectRegistered(inputs);
+  const Registered registered = SelectRegistered(inputs, options);
   MergeResult result;
   result.left_out = registered.left_out;
   result.reconstruction = inputs.model;

@@ -36,9 +36,16 @@ struct MergeOptions {
   // The ICP baselines; distances in metres in the scan frame.
   optimize::IcpOptions icp;
   int normal_neighbors = 12;  // point-to-plane: neighbours per scan normal
+  // A track correspondence whose SfM point lies farther than this (SfM units) from its laser point
+  // under the coarse pose ties only the pixel to the laser point, as a mesh hit does, not the
+  // track point: registration accepts a correspondence on its pixel, and a laser point on the same
+  // ray at another depth (an edge in front of a wall) or a track point triangulated on a short
+  // baseline would otherwise drag that SfM point along its ray (86 cm on the small world). The
+  // paper's RANSAC threshold.
+  double max_track_distance = 0.1;
 
-  // Throws scanmerge::Error (naming the option) when solver.Check() or icp.Check() fails or
-  // normal_neighbors < 3.
+  // Throws scanmerge::Error (naming the option) when solver.Check() or icp.Check() fails,
+  // normal_neighbors < 3 or max_track_distance is not positive.
   void Check() const;
   // Everything that changes the output, for the manifest.
   nlohmann::json ToJson() const;

@@ -204,8 +204,11 @@ TEST(MergeStage, FineMergeImprovesOnCoarse) {
   const TestWorkspace ws = WriteWorkspace(dir.path());
   const Workspace workspace(dir.path());
   const MergeInputs inputs = LoadMergeInputs(workspace);
-  const MergeResult coarse = ComputeBaseline(inputs, MergeBaseline::kCoarse, MergeOptions());
-  const MergeResult fine = ComputeMerge(inputs, MergeOptions());
+  // The coarse poses here are decimetres off, more than max_track_distance: allow the track ties.
+  MergeOptions options;
+  options.max_track_distance = 10.0;
+  const MergeResult coarse = ComputeBaseline(inputs, MergeBaseline::kCoarse, options);
+  const MergeResult fine = ComputeMerge(inputs, options);
 
   ASSERT_EQ(fine.scans.size(), 2u);
   EXPECT_EQ(fine.scans[0].name, "scan_a");
@@ -228,6 +231,13 @@ TEST(MergeStage, FineMergeImprovesOnCoarse) {
   EXPECT_LT(fine_points, 0.5 * coarse_points);
   EXPECT_LT(fine_points, 0.02);
   EXPECT_LT(ScanBErrorInScanA(ws, fine.scans), 0.5 * ScanBErrorInScanA(ws, coarse.scans));
+
+  // Under the default 0.1 the track points that far from their laser points are not tied: those
+  // correspondences hold only through their pixels, as mesh hits do.
+  const MergeResult untied = ComputeMerge(inputs, MergeOptions());
+  EXPECT_GT(untied.summary.num_mesh_points, fine.summary.num_mesh_points);
+  EXPECT_EQ(untied.summary.num_ground + untied.summary.num_aerial,
+            fine.summary.num_ground + fine.summary.num_aerial);
 }
 
 TEST(MergeStage, BaselinesRunOnTheSameInputs) {
