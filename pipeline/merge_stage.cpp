@@ -9,7 +9,6 @@
 #include "geom/colmap_io.h"
 #include "geom/error.h"
 #include "geom/kdtree.h"
-#include "optimize/umeyama.h"
 #include "pipeline/json_io.h"
 #include "pipeline/scan_set.h"
 
