@@ -114,45 +114,46 @@ geom::Sim3 Apply(const geom::Sim3& current, const std::array<double, kNumParams>
 }
 
 // The problem of one refit about `current` on the given inliers; `p` holds the increments.
-void BuildProblem(const std::vector<Sim3Observation>& observations, const std::vector<int>& inliers,
-                  const geom::Sim3& current, const Sim3ReprojectionOptions& options,
-                  std::array<double, kNumParams>* p, ceres::Problem* problem,
-                  std::vector<ceres::ResidualBlockId>* pixel_blocks) {
-  *p = {0, 0, 0, current.translation.x(), current.translation.y(), current.translation.z(), 0};
-  for (int i : inliers) {
-    const Sim3Observation& o = observations[static_cast<size_t>(i)];
-    auto* cost = new ceres::AutoDiffCostFunction<ReprojectionResidual, 2, kNumParams>(
-        new ReprojectionResidual(o, current.rotation * o.point_in_scan, current.scale));
-    pixel_blocks->push_back(
-        problem->AddResidualBlock(cost, new ceres::HuberLoss(options.huber_px), p->data()));
+struct RefitProblem {
+  RefitProblem(const std::vector<Sim3Observation>& observations, const std::vector<int>& inliers,
+               const geom::Sim3& current, const Sim3ReprojectionOptions& options) {
+    p = {0, 0, 0, current.translation.x(), current.translation.y(), current.translation.z(), 0};
+    for (int i : inliers) {
+      const Sim3Observation& o = observations[static_cast<size_t>(i)];
+      auto* cost = new ceres::AutoDiffCostFunction<ReprojectionResidual, 2, kNumParams>(
+          new ReprojectionResidual(o, current.rotation * o.point_in_scan, current.scale));
+      pixel_blocks.push_back(
+          problem.AddResidualBlock(cost, new ceres::HuberLoss(options.huber_px), p.data()));
+    }
+    if (options.scale_prior_sigma > 0.0) {
+      problem.AddResidualBlock(
+          new ceres::AutoDiffCostFunction<ScalePriorResidual, 1, kNumParams>(new ScalePriorResidual(
+              std::log(current.scale / options.scale_prior), options.scale_prior_sigma)),
+          nullptr, p.data());
+    } else {
+      problem.SetManifold(p.data(), new ceres::SubsetManifold(kNumParams, {6}));
+    }
   }
-  if (options.scale_prior_sigma > 0.0) {
-    problem->AddResidualBlock(
-        new ceres::AutoDiffCostFunction<ScalePriorResidual, 1, kNumParams>(new ScalePriorResidual(
-            std::log(current.scale / options.scale_prior), options.scale_prior_sigma)),
-        nullptr, p->data());
-  } else {
-    problem->SetManifold(p->data(), new ceres::SubsetManifold(kNumParams, {6}));
-  }
-}
+
+  std::array<double, kNumParams> p;
+  ceres::Problem problem;
+  std::vector<ceres::ResidualBlockId> pixel_blocks;
+};
 
 // One Ceres solve on the given inliers from `current`; nullopt when Ceres found no usable solution.
 std::optional<geom::Sim3> Refine(const std::vector<Sim3Observation>& observations,
                                  const std::vector<int>& inliers, const geom::Sim3& current,
                                  const Sim3ReprojectionOptions& options) {
-  std::array<double, kNumParams> p;
-  ceres::Problem problem;
-  std::vector<ceres::ResidualBlockId> pixel_blocks;
-  BuildProblem(observations, inliers, current, options, &p, &problem, &pixel_blocks);
+  RefitProblem refit(observations, inliers, current, options);
   ceres::Solver::Options solver;
   solver.linear_solver_type = ceres::DENSE_QR;
   solver.max_num_iterations = options.max_num_iterations;
   solver.num_threads = 1;
   solver.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;
-  ceres::Solve(solver, &problem, &summary);
+  ceres::Solve(solver, &refit.problem, &summary);
   if (!summary.IsSolutionUsable()) return std::nullopt;
-  return Apply(current, p);
+  return Apply(current, refit.p);
 }
 
 struct Linearization {
@@ -164,17 +165,16 @@ struct Linearization {
 std::optional<Linearization> Linearize(const std::vector<Sim3Observation>& observations,
                                        const std::vector<int>& inliers, const geom::Sim3& current,
                                        const Sim3ReprojectionOptions& options) {
-  std::array<double, kNumParams> p;
-  ceres::Problem problem;
-  std::vector<ceres::ResidualBlockId> pixel_blocks;
-  BuildProblem(observations, inliers, current, options, &p, &problem, &pixel_blocks);
+  RefitProblem refit(observations, inliers, current, options);
   ceres::Problem::EvaluateOptions evaluate;
-  evaluate.residual_blocks = pixel_blocks;
+  evaluate.residual_blocks = refit.pixel_blocks;
   evaluate.apply_loss_function = false;
   evaluate.num_threads = 1;
   std::vector<double> residuals;
   ceres::CRSMatrix jacobian;
-  if (!problem.Evaluate(evaluate, nullptr, &residuals, nullptr, &jacobian)) return std::nullopt;
+  if (!refit.problem.Evaluate(evaluate, nullptr, &residuals, nullptr, &jacobian)) {
+    return std::nullopt;
+  }
   Linearization at;
   for (double r : residuals) at.sum_squared_px += r * r;
   // With a held scale the Jacobian has 6 columns (the tangent space); the scale's row stays zero.

@@ -857,7 +857,8 @@ std::string FractionLabel(double t_c) {
 
 // A planned scan that was taken but that registration left out counts as the method's result
 // without it (the note names it); a planned scan never taken leaves its t_c unmeasured.
-std::vector<PlannedSet> PlannedSets(const Workspace& workspace, const ScanPoses& merged) {
+std::vector<PlannedSet> PlannedSets(const Workspace& workspace, const std::vector<ScanEntry>& scans,
+                                    const ScanPoses& merged) {
   const fs::path coverage = workspace.plan() / "coverage.csv";
   const fs::path stations_path = workspace.plan() / "stations.json";
   if (!fs::exists(coverage) || !fs::exists(stations_path)) return {};
@@ -865,13 +866,8 @@ std::vector<PlannedSet> PlannedSets(const Workspace& workspace, const ScanPoses&
   // The simulator's sidecars name the station a scan was taken at; the plan's stations are mapped
   // to the same ids through their images (truth/cameras.json).
   std::map<int64_t, std::string> scan_at_station;
-  for (const ScanEntry& entry : ListScans(workspace)) {
-    const fs::path sidecar = workspace.scans() / (entry.name + ".json");
-    if (!fs::exists(sidecar)) continue;
-    const json value = ReadJsonFile(sidecar);
-    if (value.is_object() && value.contains("station") && value["station"].is_number_integer()) {
-      scan_at_station[value["station"].get<int64_t>()] = entry.name;
-    }
+  for (const ScanEntry& entry : scans) {
+    if (entry.station) scan_at_station[*entry.station] = entry.name;
   }
   std::vector<std::string> resolved;
   for (int station : PlannedWorldStations(workspace)) {
@@ -1155,7 +1151,8 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
     // The laser points of every scan the truth knows, in their own frames: which reference
     // points each saw, and the clouds of the completeness.
     std::map<std::string, std::vector<Eigen::Vector3f>> points_in_scan;
-    for (const ScanEntry& entry : ListScans(workspace)) {
+    const std::vector<ScanEntry> scan_entries = ListScans(workspace);
+    for (const ScanEntry& entry : scan_entries) {
       if (truth.world_from_scan.count(entry.name)) {
         points_in_scan[entry.name] = LoadScan(entry).points.xyz;
       }
@@ -1218,7 +1215,7 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
                          {"merged_sfm_per_metre", fine_scans.front().second.scale}};
     }
 
-    const std::vector<PlannedSet> planned = PlannedSets(workspace, fine_scans);
+    const std::vector<PlannedSet> planned = PlannedSets(workspace, scan_entries, fine_scans);
     json planning = json::array();
     for (const PlannedSet& p : planned) {
       planning.push_back({{"t_c", p.t_c},

@@ -24,6 +24,9 @@ void ReadSidecar(const fs::path& path, ScanEntry* entry) {
     if (!it->is_boolean()) throw Error(file, "indoor", "expected true or false");
     entry->indoor = it->get<bool>();
   }
+  if (const auto it = sidecar.find("station"); it != sidecar.end() && it->is_number_integer()) {
+    entry->station = it->get<int64_t>();
+  }
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 // order), which is what the synthetic index maps hold.
 #pragma once
 
+#include <cstdint>
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -24,6 +25,8 @@ struct ScanEntry {
   // sidecar.
   std::optional<geom::Rigid3> sfm_from_scan_prior;
   bool indoor = false;  // from the sidecar; false when unknown
+  // The synthetic world's station the scan was taken at, when the sidecar names one as an integer.
+  std::optional<int64_t> station;
 };
 
 // Every scan under scans/, sorted by name. Throws scanmerge::Error when scans/ is missing or holds
