@@ -273,8 +273,9 @@ struct Run {
   uint32_t begin;  // its entries are [begin, the next run's begin)
 };
 
-// What one thread bins from its share of a sub-chunk.
-struct Bins {
+// What one thread bins from its share of a sub-chunk. A cache line of its own: the binning loop
+// writes the sizes at every entry, and threads sharing that line would take turns at it.
+struct alignas(64) Bins {
   PodBuffer<Entry> entries;
   PodBuffer<Run> runs;  // ends with a kNoTile run marking the end of the last
 };
@@ -369,6 +370,11 @@ void CpuSplatter::Impl::Bin(std::span<const Eigen::Vector3f> points,
                                         std::abs(centre[2]) + half[2]};
     out->entries.ReserveExtra(static_cast<size_t>(n) * views.size());
     out->runs.ReserveExtra(static_cast<size_t>(n) * views.size());
+    // Cursors in registers: appending through the buffers' own sizes makes every entry wait for
+    // the store of the last one.
+    Entry* const entries = out->entries.data();
+    Entry* entry = entries + out->entries.size();
+    Run* run = out->runs.data() + out->runs.size();
     const uint32_t first_offset = static_cast<uint32_t>(block - sub_begin);
     for (size_t v = 0; v < views.size(); ++v) {
       const ViewState& view = views[v];
@@ -381,14 +387,15 @@ void CpuSplatter::Impl::Bin(std::span<const Eigen::Vector3f> points,
           current = tile_key;
           const uint32_t tile = view.first_tile + (lanes.tile_xy[i] >> 16) * view.tiles_x +
                                 (lanes.tile_xy[i] & 0xFFFFu);
-          out->runs.PushBack({tile, static_cast<uint32_t>(out->entries.size())});
+          *run++ = {tile, static_cast<uint32_t>(entry - entries)};
         }
         const geom::Rgb8& c = colors[block + i];
-        out->entries.PushBack(
-            {lanes.entry_low[i], lanes.z_bits[i],
-             c[0] | static_cast<uint32_t>(c[1]) << 8 | static_cast<uint32_t>(c[2]) << 16});
+        *entry++ = {lanes.entry_low[i], lanes.z_bits[i],
+                    c[0] | static_cast<uint32_t>(c[1]) << 8 | static_cast<uint32_t>(c[2]) << 16};
       }
     }
+    out->entries.resize(static_cast<size_t>(entry - entries));
+    out->runs.resize(static_cast<size_t>(run - out->runs.data()));
   }
 }
 
