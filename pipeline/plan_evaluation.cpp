@@ -51,6 +51,15 @@ TruthCameras ReadTruthCameras(const fs::path& path) {
   return truth;
 }
 
+std::vector<std::string> SplitCsvLine(const std::string& line) {
+  std::vector<std::string> fields;
+  size_t start = 0;
+  for (size_t comma; (comma = line.find(',', start)) != std::string::npos; start = comma + 1)
+    fields.push_back(line.substr(start, comma - start));
+  fields.push_back(line.substr(start));
+  return fields;
+}
+
 // Per face: 1 when it is low-texture or complex (truth/faces.csv).
 std::vector<uint8_t> ReadHardFaces(const fs::path& path, size_t num_faces) {
   std::ifstream in(path);
@@ -65,11 +74,7 @@ std::vector<uint8_t> ReadHardFaces(const fs::path& path, size_t num_faces) {
   while (std::getline(in, line)) {
     ++line_number;
     if (line.empty()) continue;
-    std::vector<std::string> fields;
-    size_t start = 0;
-    for (size_t comma; (comma = line.find(',', start)) != std::string::npos; start = comma + 1)
-      fields.push_back(line.substr(start, comma - start));
-    fields.push_back(line.substr(start));
+    const std::vector<std::string> fields = SplitCsvLine(line);
     long face = -1;
     try {
       if (fields.size() < 4) throw std::invalid_argument("fields");
@@ -89,6 +94,37 @@ std::vector<uint8_t> ReadHardFaces(const fs::path& path, size_t num_faces) {
     throw Error(path.string(), "",
                 fmt::format("not every one of the {} faces is listed", num_faces));
   return hard;
+}
+
+// Per face: the consistent SfM points whose true surface point lies on it (truth/points.csv:
+// point3D_id,x,y,z,face,consistent; face -1 for none).
+std::vector<int64_t> ReadSfmPointsPerFace(const fs::path& path, size_t num_faces) {
+  std::ifstream in(path);
+  if (!in) throw Error(path.string(), "", "cannot open");
+  std::string line;
+  std::getline(in, line);
+  if (line.rfind("point3D_id,x,y,z,face,consistent", 0) != 0)
+    throw Error::AtLine(path.string(), 1, "header point3D_id,x,y,z,face,consistent expected");
+  std::vector<int64_t> counts(num_faces, 0);
+  int64_t line_number = 1;
+  while (std::getline(in, line)) {
+    ++line_number;
+    if (line.empty()) continue;
+    const std::vector<std::string> fields = SplitCsvLine(line);
+    long face = -2;
+    try {
+      if (fields.size() == 6) face = std::stol(fields[4]);
+    } catch (const std::exception&) {
+      face = -2;
+    }
+    if (face < -1 || face >= long(num_faces) || (fields[5] != "0" && fields[5] != "1")) {
+      throw Error::AtLine(
+          path.string(), line_number,
+          fmt::format("6 fields, a face id in [-1, {}) and 0/1 expected", num_faces));
+    }
+    if (face >= 0 && fields[5] == "1") ++counts[face];
+  }
+  return counts;
 }
 
 std::vector<int> StationsOf(const TruthCameras& truth, const fs::path& truth_cameras,
@@ -122,19 +158,23 @@ void PlanEvaluationOptions::Check() const {
   }
   if (random_trials < 1)
     throw std::invalid_argument("PlanEvaluationOptions: random_trials must be >= 1");
+  if (!(std::isfinite(photo_poor_density) && photo_poor_density > 0))
+    throw std::invalid_argument("PlanEvaluationOptions: photo_poor_density must be finite and > 0");
 }
 
 std::string PlanEvaluation::Table() const {
   std::string text = fmt::format(
       "coverage of the true mesh ({} faces, {} hard: low texture or complex; {:.0f} m2, {:.0f} m2 "
-      "hard)\n  {:<13} {:>5} {:>11} {:>10} {:>14} {:>10} {:>10}\n",
-      num_faces, num_hard_faces, area, hard_area, "method", "scans", "hard faces", "all faces",
-      "hard per scan", "hard area", "all area");
+      "hard; {:.0f} m2 photo-poor: under {:g} SfM points per m2)\n"
+      "  {:<13} {:>5} {:>11} {:>10} {:>14} {:>10} {:>10} {:>11}\n",
+      num_faces, num_hard_faces, area, hard_area, photo_poor_area, photo_poor_density, "method",
+      "scans", "hard faces", "all faces", "hard per scan", "hard area", "all area", "photo-poor");
   for (const PlanEvaluationRow& row : rows) {
-    text += fmt::format("  {:<13} {:>5} {:>10.1f}% {:>9.1f}% {:>13.1f}% {:>9.1f}% {:>9.1f}%\n",
-                        row.method, row.num_scans, 100 * row.hard_share, 100 * row.all_share,
-                        row.num_scans == 0 ? 0.0 : 100 * row.hard_share / row.num_scans,
-                        100 * row.hard_area_share, 100 * row.all_area_share);
+    text += fmt::format(
+        "  {:<13} {:>5} {:>10.1f}% {:>9.1f}% {:>13.1f}% {:>9.1f}% {:>9.1f}% {:>10.1f}%\n",
+        row.method, row.num_scans, 100 * row.hard_share, 100 * row.all_share,
+        row.num_scans == 0 ? 0.0 : 100 * row.hard_share / row.num_scans, 100 * row.hard_area_share,
+        100 * row.all_area_share, 100 * row.photo_poor_area_share);
   }
   text.pop_back();
   return text;
@@ -149,6 +189,7 @@ nlohmann::json PlanEvaluation::ToJson() const {
                      {"all_share", row.all_share},
                      {"hard_area_share", row.hard_area_share},
                      {"all_area_share", row.all_area_share},
+                     {"photo_poor_area_share", row.photo_poor_area_share},
                      {"world_stations", row.world_stations}});
   }
   return {{"format", "scanmerge-plan-baselines-1"},
@@ -156,6 +197,8 @@ nlohmann::json PlanEvaluation::ToJson() const {
           {"hard_faces", num_hard_faces},
           {"area", area},
           {"hard_area", hard_area},
+          {"photo_poor_area", photo_poor_area},
+          {"photo_poor_density", photo_poor_density},
           {"rows", table}};
 }
 
@@ -205,10 +248,16 @@ PlanEvaluation EvaluatePlan(const Workspace& workspace,
   PlanEvaluation evaluation;
   evaluation.num_faces = int64_t(mesh.NumFaces());
   evaluation.num_hard_faces = std::count(hard.begin(), hard.end(), 1);
+  const std::vector<int64_t> sfm_points =
+      ReadSfmPointsPerFace(truth / "points.csv", mesh.NumFaces());
   const std::vector<double> face_areas = mesh.FaceAreas();
+  std::vector<uint8_t> photo_poor(mesh.NumFaces(), 0);
+  evaluation.photo_poor_density = options.photo_poor_density;
   for (size_t f = 0; f < face_areas.size(); ++f) {
     evaluation.area += face_areas[f];
     if (hard[f]) evaluation.hard_area += face_areas[f];
+    photo_poor[f] = double(sfm_points[f]) < options.photo_poor_density * face_areas[f];
+    if (photo_poor[f]) evaluation.photo_poor_area += face_areas[f];
   }
 
   // The faces each potential station's scan would see on the true mesh: those whose centre the
@@ -245,7 +294,7 @@ PlanEvaluation EvaluatePlan(const Workspace& workspace,
       for (int32_t f : seen[i]) covered[f] = 1;
     }
     int64_t all = 0, hard_seen = 0;
-    double area = 0.0, hard_area = 0.0;
+    double area = 0.0, hard_area = 0.0, photo_poor_area = 0.0;
     for (size_t f = 0; f < covered.size(); ++f) {
       if (!covered[f]) continue;
       ++all;
@@ -254,7 +303,10 @@ PlanEvaluation EvaluatePlan(const Workspace& workspace,
         ++hard_seen;
         hard_area += face_areas[f];
       }
+      if (photo_poor[f]) photo_poor_area += face_areas[f];
     }
+    row.photo_poor_area_share =
+        evaluation.photo_poor_area > 0 ? photo_poor_area / evaluation.photo_poor_area : 0.0;
     row.all_area_share = evaluation.area > 0 ? area / evaluation.area : 0.0;
     row.hard_area_share = evaluation.hard_area > 0 ? hard_area / evaluation.hard_area : 0.0;
     row.all_share = evaluation.num_faces == 0 ? 0.0 : double(all) / evaluation.num_faces;
@@ -275,12 +327,14 @@ PlanEvaluation EvaluatePlan(const Workspace& workspace,
       random.all_share += draw.all_share;
       random.hard_area_share += draw.hard_area_share;
       random.all_area_share += draw.all_area_share;
+      random.photo_poor_area_share += draw.photo_poor_area_share;
     }
   }
   random.hard_share /= options.random_trials;
   random.all_share /= options.random_trials;
   random.hard_area_share /= options.random_trials;
   random.all_area_share /= options.random_trials;
+  random.photo_poor_area_share /= options.random_trials;
   evaluation.rows.push_back(random);
   evaluation.rows.push_back(
       evaluate("uniform", optimize::UniformSelection(potential_positions, count)));

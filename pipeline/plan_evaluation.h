@@ -2,10 +2,15 @@
 // truth/cameras.json): the share of hard faces (low texture or complex structure) and of all faces
 // seen by some scan within range, for the planned stations and for random, uniform (farthest
 // point) and pure max-coverage selections of as many scans from the same potential locations
-// (issue 4's table). A face is seen from a station when the segment from the scanner (the
-// station's true camera centre) to the face's centre reaches it unoccluded, within the scanner's
-// range; the scanner's elevation limits are not modelled. The potential locations are SfM stations;
-// each maps to the world station its images were taken at (by image name in truth/cameras.json).
+// (issue 4's table), and of the photo-poor surface: the faces where the image-based reconstruction
+// has fewer than `photo_poor_density` SfM points per m2 (truth/points.csv names each SfM point's
+// true face), i.e. where the images failed, the surface the paper's A_i looks for (plain walls,
+// dark halls; on `small` every dim interior is photo-poor whatever its material, and the labels
+// call few of those faces hard). A face is seen from a station when the segment from the scanner
+// (the station's true camera centre) to the face's centre reaches it unoccluded, within the
+// scanner's range; the scanner's elevation limits are not modelled. The potential locations are SfM
+// stations; each maps to the world station its images were taken at (by image name in
+// truth/cameras.json).
 #pragma once
 
 #include <filesystem>
@@ -24,9 +29,13 @@ struct PlanEvaluationOptions {
   double min_range = 0.4;    // m, the simulated scanner's (sim/laser_scanner.h)
   double max_range = 120.0;  // m
   int random_trials = 20;    // the random baseline is the mean over this many draws
+  // SfM points per m2 below which a true face is photo-poor: plaster, the low-texture material,
+  // gets ~0.3 on `small`, textured materials 1 to 50.
+  double photo_poor_density = 0.5;
   uint64_t seed = 1;
 
-  // Throws std::invalid_argument for ranges not 0 <= min < max (finite) and trials < 1.
+  // Throws std::invalid_argument for ranges not 0 <= min < max (finite), trials < 1 and a density
+  // not finite and > 0.
   void Check() const;
 };
 
@@ -37,7 +46,8 @@ struct PlanEvaluationRow {
   double all_share = 0.0;        // of all faces
   double hard_area_share = 0.0;  // the same weighted by face area
   double all_area_share = 0.0;
-  std::vector<int> world_stations;  // the picks (for random: the first draw)
+  double photo_poor_area_share = 0.0;  // of the photo-poor area
+  std::vector<int> world_stations;     // the picks (for random: the first draw)
 };
 
 struct PlanEvaluation {
@@ -45,6 +55,8 @@ struct PlanEvaluation {
   int64_t num_hard_faces = 0;
   double area = 0.0;  // m2, world frame
   double hard_area = 0.0;
+  double photo_poor_area = 0.0;
+  double photo_poor_density = 0.0;  // the option it was computed with
   std::vector<PlanEvaluationRow> rows;
 
   std::string Table() const;

@@ -381,7 +381,8 @@ PlanStageSummary RunPlanStage(const Workspace& workspace, const PlanStageOptions
   spec.output = "plan";
   spec.inputs = {"sparse", "mesh/mesh.ply"};
   if (has_truth) {
-    for (const char* file : {"truth/mesh.ply", "truth/faces.csv", "truth/cameras.json"})
+    for (const char* file :
+         {"truth/mesh.ply", "truth/faces.csv", "truth/cameras.json", "truth/points.csv"})
       spec.inputs.push_back(file);
   }
   spec.parameters = {{"coverage_threshold", options.coverage_threshold},
@@ -396,6 +397,7 @@ PlanStageSummary RunPlanStage(const Workspace& workspace, const PlanStageOptions
                       {{"min_range", options.evaluation.min_range},
                        {"max_range", options.evaluation.max_range},
                        {"random_trials", options.evaluation.random_trials},
+                       {"photo_poor_density", options.evaluation.photo_poor_density},
                        {"seed", options.evaluation.seed}}}};
 
   PlanStageSummary summary;

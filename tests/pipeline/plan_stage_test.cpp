@@ -243,6 +243,11 @@ void WriteTruth(const Workspace& ws) {
     csv += std::to_string(f) + (f < 2 ? ",ground,0,0,0,1\n" : ",hall,1,0,1,1\n");
   }
   WriteText((ws.truth() / "faces.csv").string(), csv);
+  // SfM points on the two ground faces only: 2 on face 0, 1 on face 1 (and one inconsistent
+  // point, which does not count), none in the hall.
+  WriteText((ws.truth() / "points.csv").string(),
+            "point3D_id,x,y,z,face,consistent\n1,0,0,0,0,1\n2,0,0,0,0,1\n3,0,0,0,1,1\n"
+            "4,0,0,0,1,0\n5,9,9,9,-1,1\n");
   nlohmann::json cameras = nlohmann::json::array();
   const geom::Reconstruction model = StationModel(kStations, 3);
   for (const geom::Image& image : model.images) {
@@ -272,7 +277,9 @@ TEST(PlanEvaluation, KnownAnswerOnTheHall) {
     sets.push_back(s.facets);
   }
   const std::vector<double> areas = SceneMesh().FaceAreas();
-  const PlanEvaluationOptions options;
+  PlanEvaluationOptions options;
+  // The ground faces are 800 m2 each: face 0 (2 points) is above this density, face 1 below.
+  options.photo_poor_density = 2.0 / 1000;
   // The station in the hall alone sees every hard face (its 12) and nothing else.
   const std::vector<int> planned = {3};
   const PlanEvaluation evaluation =
@@ -284,6 +291,10 @@ TEST(PlanEvaluation, KnownAnswerOnTheHall) {
   EXPECT_EQ(evaluation.rows[0].world_stations, std::vector<int>{13});
   EXPECT_DOUBLE_EQ(evaluation.rows[0].hard_share, 1.0);
   EXPECT_DOUBLE_EQ(evaluation.rows[0].all_share, 12.0 / 14.0);
+  // Photo-poor: the hall (no SfM point) and ground face 1.
+  const double hall_area = evaluation.hard_area;
+  EXPECT_NEAR(evaluation.photo_poor_area, areas[1] + hall_area, 1e-9);
+  EXPECT_NEAR(evaluation.rows[0].photo_poor_area_share, hall_area / (areas[1] + hall_area), 1e-12);
   // Max coverage by area takes the outdoor station seeing the most ground and walls.
   EXPECT_EQ(evaluation.rows[3].method, "max-coverage");
   EXPECT_LT(evaluation.rows[3].hard_share, 1.0);
@@ -302,6 +313,20 @@ TEST(PlanEvaluation, KnownAnswerOnTheHall) {
   std::vector<int> expected;
   for (int i : summary.selected) expected.push_back(10 + i);
   EXPECT_EQ(PlannedWorldStations(ws), expected);
+
+  options.photo_poor_density = 0;
+  EXPECT_THROW(options.Check(), std::invalid_argument);
+  options.photo_poor_density = 2.0 / 1000;
+
+  // A malformed points.csv names its line: a face beyond the mesh.
+  WriteText((ws.truth() / "points.csv").string(),
+            "point3D_id,x,y,z,face,consistent\n1,0,0,0,0,1\n2,0,0,0,14,1\n");
+  try {
+    EvaluatePlan(ws, positions, images, sets, areas, planned, options);
+    ADD_FAILURE() << "no error for a malformed points.csv";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("line 3"), std::string::npos) << e.what();
+  }
 
   // A malformed faces.csv names its line.
   WriteText((ws.truth() / "faces.csv").string(),
