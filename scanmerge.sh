@@ -2,7 +2,7 @@
 # Entry point for a fresh Debian 12 machine: set up, build, then run the demo or the tests.
 #   ./scanmerge.sh demo [WORKSPACE]   set up, build, run the main job on the built-in synthetic scene
 #   ./scanmerge.sh test [--slow]      set up, build, run the test suite through CTest (--slow adds the slower set)
-#   ./scanmerge.sh test --sanitize    the default suite built with ASan + UBSan (in build-asan/)
+#   ./scanmerge.sh test --sanitize    the default suite built with ASan + UBSan at -O1 (in build-san/)
 #   ./scanmerge.sh build              set up and build only (build/ in Release)
 # Environment: BUILD_DIR (default build), BUILD_TYPE (default Release), CMAKE_ARGS (extra -D options).
 set -euo pipefail
@@ -10,6 +10,7 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 build_dir="${BUILD_DIR:-$root/build}"
 build_type="${BUILD_TYPE:-Release}"
 jobs="$(nproc)"
+build_targets=""  # empty: all
 # Transparent huge pages for malloc: fewer page faults in the image loops (3x faster SIFT here).
 export GLIBC_TUNABLES="${GLIBC_TUNABLES:-glibc.malloc.hugetlb=1}"
 
@@ -17,7 +18,8 @@ build() {
   "$root/scripts/setup.sh" "$@"
   # shellcheck disable=SC2086
   cmake -S "$root" -B "$build_dir" -G Ninja -DCMAKE_BUILD_TYPE="$build_type" ${CMAKE_ARGS:-}
-  cmake --build "$build_dir" -j "$jobs"
+  # shellcheck disable=SC2086
+  cmake --build "$build_dir" -j "$jobs" ${build_targets:+--target $build_targets}
 }
 
 cmd="${1:-}"
@@ -32,10 +34,20 @@ case "$cmd" in
       labels=()
       build "$root/scripts/packages-slow.txt"
     elif [[ "${1:-}" == "--sanitize" ]]; then
-      build_dir="${BUILD_DIR:-$root/build-asan}"
-      build_type=RelWithDebInfo
-      CMAKE_ARGS="${CMAKE_ARGS:-} -DSCANMERGE_SANITIZE=ON"
-      # Leaks inside the GL drivers and OpenCV's global pools are theirs, listed in the file.
+      # -O1 without debug info, asserts on (no NDEBUG), benchmarks and fuzzers off: the build is
+      # most of the cost (about 30 CPU minutes here); ASan's reports still name the functions.
+      build_dir="${BUILD_DIR:-$root/build-san}"
+      build_type=Release
+      CMAKE_ARGS="${CMAKE_ARGS:-} -DSCANMERGE_SANITIZE=ON -DCMAKE_CXX_FLAGS_RELEASE=-O1"
+      CMAKE_ARGS+=" -DSCANMERGE_BUILD_BENCHMARKS=OFF -DSCANMERGE_BUILD_FUZZERS=OFF"
+      # Only what the default suite runs: the CLI and every test but the slow ones (the target of
+      # tests/<module>/<name>_test.cpp is <module>_<name>_test, tests/CMakeLists.txt).
+      build_targets=scanmerge
+      for source in "$root"/tests/*/*_test.cpp; do
+        [[ "$source" == *_slow_test.cpp ]] && continue
+        build_targets+=" $(basename "$(dirname "$source")")_$(basename "$source" .cpp)"
+      done
+      # Leaks that belong to system libraries are listed, each with its reason, in the file.
       export LSAN_OPTIONS="suppressions=$root/scripts/lsan.supp:print_suppressions=0"
       export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:strict_string_checks=1"
       export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <deque>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <memory>
 #include <optional>
@@ -46,13 +47,18 @@ class CapturedFeatureCache {
     auto it = cache_.find(key);
     if (it != cache_.end()) return *it->second;
     const fs::path path = images_ / image.name;
-    if (!fs::exists(path)) throw Error(path.string(), "", "captured image missing");
+    if (!fs::exists(path)) {
+      throw Error(path.string(), "",
+                  fmt::format("missing: the SfM model lists it as image {}", image.image_id));
+    }
     const render::Image<geom::Rgb8> pixels = render::ReadColorImage(path.string());
     if (pixels.width != static_cast<int>(camera.width) ||
         pixels.height != static_cast<int>(camera.height)) {
-      throw Error(path.string(), "",
-                  fmt::format("{} x {} pixels, but its camera {} is {} x {}", pixels.width,
-                              pixels.height, camera.camera_id, camera.width, camera.height));
+      throw Error(
+          path.string(), "",
+          fmt::format("{} x {} pixels, but image {} of the SfM model has camera {} of {} x {}",
+                      pixels.width, pixels.height, image.image_id, camera.camera_id, camera.width,
+                      camera.height));
     }
     auto features = std::make_shared<FeatureSet>(DetectSift(pixels, sift_, scale));
     if (order_.size() >= capacity_) {
@@ -122,6 +128,21 @@ std::vector<PairTask> SelectPairs(const SynthMeta& meta, const ScanEntry& entry,
       if (ViewingDirection(image.cam_from_world).dot(direction) < cos_max) continue;
       tasks.push_back({&view, &image});
     }
+  }
+  // A scan whose prior is far from every ground image (a wrong sidecar, another site) gets no
+  // pairs; register then leaves it out, and the warning says why here.
+  double nearest = std::numeric_limits<double>::infinity();
+  for (const geom::Image& image : model.images) {
+    if (std::find(aerial_images.begin(), aerial_images.end(), &image) != aerial_images.end()) {
+      continue;
+    }
+    nearest = std::min(nearest, (image.cam_from_world.Origin() - sfm_from_scan.translation).norm());
+  }
+  if (nearest > options.max_distance) {
+    spdlog::warn(
+        "match: scan {}: no captured ground image within {} m of its prior origin "
+        "(nearest {:.1f} m): no ground-view pairs",
+        entry.name, options.max_distance, nearest);
   }
   return tasks;
 }

@@ -190,6 +190,14 @@ CoarseRegistration RegisterScan(const ScanMatches& matches, const RegisterStageO
                                 optimize::ToString(result.status), result.num_inliers,
                                 source.size(), options.ransac.min_inliers);
   }
+  if (matches.correspondences.empty()) {  // say why there is nothing: the usual cause is the prior
+    coarse.reason =
+        matches.pairs.empty()
+            ? "no correspondences: match paired the scan with no captured image (none near its "
+              "prior, no aerial view)"
+            : fmt::format("no correspondences: none of its {} view-image pairs gave a lifted match",
+                          matches.pairs.size());
+  }
   return coarse;
 }
 
@@ -214,6 +222,8 @@ CoarseRegistration RefineScanRegistration(const ScanMatches& matches,
     }
     observations.push_back({camera, image->cam_from_world, c.xy_captured, c.point_in_scan});
   }
+
+  if (observations.empty()) return ransac;  // no pixel to refine by: RANSAC's reason stands
 
   // The starts: RANSAC's best model (whenever it had one) and the prior.
   std::vector<std::pair<std::string, geom::Sim3>> starts;

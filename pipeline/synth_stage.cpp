@@ -396,6 +396,18 @@ SynthScanSummary SynthesizeScan(const ScanEntry& scan, const geom::Reconstructio
     sample = SampleScan(points, "synth " + scan.name, options.aerial_sample_points, chunk_points);
   }
   const GreyScale grey = GreyScaleFor(sample);
+  // A scan without laser colour is still usable (its geometry registers); the views say how they
+  // were coloured, since SIFT finds little on them.
+  if (!points.has_rgb() && points.has_intensity()) {
+    note(
+        fmt::format("no laser colour: the views are grey from the intensity ({:g} to {:g} as "
+                    "black to white)",
+                    grey.low, grey.high));
+  } else if (!points.has_rgb()) {
+    note(
+        "no laser colour or intensity: the views are uniform grey 128, with little for SIFT to "
+        "match");
+  }
 
   std::vector<render::SplatView> views = render::CubeMapViews(face_size);
   for (const render::CubeFace face : render::kCubeFaces) {

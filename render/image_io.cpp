@@ -8,6 +8,7 @@
 #include <cstring>
 #include <filesystem>
 #include <memory>
+#include <sstream>
 
 #include <OpenImageIO/imageio.h>
 
@@ -74,8 +75,16 @@ void Decode(const std::string& path, OIIO::ImageInput& in, int channels, OIIO::T
   const int take = std::min(have, channels);
   const size_t elem = type.size();
   const OIIO::stride_t xstride = static_cast<OIIO::stride_t>(channels * elem);
+  // One thread, and every message taken on failure: OIIO prints what is left pending when the
+  // process exits, after the error line (a truncated PNG did).
+  in.threads(1);
   if (!in.read_image(0, 0, 0, take, type, data, xstride)) {
-    throw Error(path, "", "cannot decode image: " + in.geterror());
+    std::string why;
+    std::istringstream lines(in.geterror() + "\n" + OIIO::geterror());
+    for (std::string line; std::getline(lines, line);) {
+      if (!line.empty()) why += (why.empty() ? "" : "; ") + line;
+    }
+    throw Error(path, "", "cannot decode image: " + why);
   }
   if (take < channels) {
     auto* bytes = static_cast<unsigned char*>(data);
