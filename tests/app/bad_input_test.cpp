@@ -387,7 +387,8 @@ TEST(BadSparseInput, DanglingIdsAreRejectedByEveryStageThatReadsTheModel) {
        "images.txt",
        "line 6: image 1's 2D point 1 names point3D 99, which does not exist",
        {"synth"}},
-      {"bin_dangling_camera", "images.bin",
+      {"bin_dangling_camera",
+       "images.bin",
        "byte 412: image 7 names camera 9, which does not exist",
        {}},
   };
