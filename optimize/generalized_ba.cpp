@@ -42,6 +42,26 @@ class CameraCenterPriorCost {
   double sigma_;
 };
 
+// (C - C_0) / sigma for a station's shared centre C.
+class StationCenterPriorCost {
+ public:
+  StationCenterPriorCost(const Eigen::Vector3d& center, double sigma)
+      : center_(center), sigma_(sigma) {}
+  static ceres::CostFunction* Create(const Eigen::Vector3d& center, double sigma) {
+    return new ceres::AutoDiffCostFunction<StationCenterPriorCost, 3, 3>(
+        new StationCenterPriorCost(center, sigma));
+  }
+  template <typename T>
+  bool operator()(const T* center, T* residual) const {
+    for (int i = 0; i < 3; ++i) residual[i] = (center[i] - T(center_[i])) / T(sigma_);
+    return true;
+  }
+
+ private:
+  Eigen::Vector3d center_;
+  double sigma_;
+};
+
 // 2 vec(q q_0^-1) / sigma: the rotation's angle-axis offset from q_0 (small angles), radians.
 class CameraRotationPriorCost {
  public:
@@ -66,6 +86,8 @@ class CameraRotationPriorCost {
 };
 
 // E_R: a pixel against the projection of X_k by camera j; intrinsics are constants of the functor.
+// The pose is cam_from_world (q, t), x_cam = q X + t, or, for an image of a station, its rotation
+// and the station's centre C, x_cam = q (X - C).
 class ReprojectionCost {
  public:
   ReprojectionCost(const geom::Camera& camera, const Eigen::Vector2d& xy, double sigma)
@@ -85,7 +107,12 @@ class ReprojectionCost {
     const Eigen::Map<const Eigen::Quaternion<T>> rotation(cam_from_world_q);
     const Eigen::Map<const Eigen::Matrix<T, 3, 1>> translation(cam_from_world_t);
     const Eigen::Map<const Eigen::Matrix<T, 3, 1>> x_world(point);
-    const Eigen::Matrix<T, 3, 1> x_cam = rotation * x_world + translation;
+    return Project(Eigen::Matrix<T, 3, 1>(rotation * x_world + translation), residual);
+  }
+
+ protected:
+  template <typename T>
+  bool Project(const Eigen::Matrix<T, 3, 1>& x_cam, T* residual) const {
     // A step that puts the point behind the camera is rejected, never projected through z = 0.
     if (!(x_cam.z() > T(0))) return false;
     std::array<T, kMaxCameraParams> params;
@@ -103,6 +130,97 @@ class ReprojectionCost {
   Eigen::Vector2d xy_;
   double inv_sigma_;
 };
+
+// The same for an image of a station: its rotation and the station's centre C, the image's own
+// centre C + offset (the offset, its input centre's from the station's, held).
+class StationReprojectionCost : public ReprojectionCost {
+ public:
+  StationReprojectionCost(const geom::Camera& camera, const Eigen::Vector2d& xy, double sigma,
+                          const Eigen::Vector3d& offset)
+      : ReprojectionCost(camera, xy, sigma), offset_(offset) {}
+
+  static ceres::CostFunction* Create(const geom::Camera& camera, const Eigen::Vector2d& xy,
+                                     double sigma, const Eigen::Vector3d& offset) {
+    return new ceres::AutoDiffCostFunction<StationReprojectionCost, 2, 4, 3, 3>(
+        new StationReprojectionCost(camera, xy, sigma, offset));
+  }
+
+  template <typename T>
+  bool operator()(const T* cam_from_world_q, const T* station_center, const T* point,
+                  T* residual) const {
+    const Eigen::Map<const Eigen::Quaternion<T>> rotation(cam_from_world_q);
+    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> center(station_center);
+    const Eigen::Map<const Eigen::Matrix<T, 3, 1>> x_world(point);
+    return Project(Eigen::Matrix<T, 3, 1>(rotation * (x_world - center - offset_.cast<T>())),
+                   residual);
+  }
+
+ private:
+  Eigen::Vector3d offset_;
+};
+
+// Groups of two or more images whose centres chain within `tolerance` (union-find over the pairs
+// closer than it, found by sorting on x): the stations, each member image's index into them and
+// its input centre's offset from the station's mean centre.
+struct Stations {
+  std::unordered_map<uint32_t, int> of_image;
+  std::unordered_map<uint32_t, Eigen::Vector3d> offset_of_image;
+  std::vector<Eigen::Vector3d> centers;
+};
+
+Stations FindStations(const geom::Reconstruction& model, double tolerance) {
+  Stations stations;
+  if (!(tolerance > 0.0)) return stations;
+  std::vector<const geom::Image*> images;
+  for (const geom::Image& image : model.images) images.push_back(&image);
+  std::vector<Eigen::Vector3d> centers(images.size());
+  for (size_t i = 0; i < images.size(); ++i) centers[i] = images[i]->cam_from_world.Origin();
+  std::vector<size_t> order(images.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    return centers[a].x() != centers[b].x() ? centers[a].x() < centers[b].x() : a < b;
+  });
+  std::vector<size_t> parent(images.size());
+  for (size_t i = 0; i < parent.size(); ++i) parent[i] = i;
+  const auto root = [&](size_t i) {
+    while (parent[i] != i) i = parent[i] = parent[parent[i]];
+    return i;
+  };
+  for (size_t a = 0; a < order.size(); ++a) {
+    for (size_t b = a + 1; b < order.size(); ++b) {
+      if (centers[order[b]].x() - centers[order[a]].x() > tolerance) break;
+      if ((centers[order[b]] - centers[order[a]]).norm() <= tolerance) {
+        const size_t ra = root(order[a]), rb = root(order[b]);
+        parent[std::max(ra, rb)] = std::min(ra, rb);
+      }
+    }
+  }
+  std::vector<int> size(images.size(), 0);
+  for (size_t i = 0; i < images.size(); ++i) ++size[root(i)];
+  std::vector<int> station_of_root(images.size(), -1);
+  std::vector<int> members;
+  for (size_t i = 0; i < images.size(); ++i) {  // model order, so the numbering is deterministic
+    const size_t r = root(i);
+    if (size[r] < 2) continue;
+    if (station_of_root[r] < 0) {
+      station_of_root[r] = static_cast<int>(stations.centers.size());
+      stations.centers.push_back(Eigen::Vector3d::Zero());
+      members.push_back(0);
+    }
+    const int s = station_of_root[r];
+    stations.of_image[images[i]->image_id] = s;
+    stations.centers[s] += centers[i];
+    ++members[s];
+  }
+  for (size_t s = 0; s < stations.centers.size(); ++s) stations.centers[s] /= members[s];
+  for (size_t i = 0; i < images.size(); ++i) {
+    const auto it = stations.of_image.find(images[i]->image_id);
+    if (it != stations.of_image.end()) {
+      stations.offset_of_image[it->first] = centers[i] - stations.centers[it->second];
+    }
+  }
+  return stations;
+}
 
 // E_S: the SfM point mapped into the scan frame against the laser point, in metres / sigma.
 class SpaceCost {
@@ -171,7 +289,7 @@ class ProgressCallback : public ceres::IterationCallback {
 };
 
 struct Observation {
-  geom::Image* image;
+  const geom::Image* image;
   const geom::Camera* camera;
   Eigen::Vector2d xy;
 };
@@ -208,6 +326,8 @@ void GeneralizedBaOptions::Check() const {
         "camera_center_sigma must be >= 0");
   check(std::isfinite(camera_rotation_sigma_deg) && camera_rotation_sigma_deg >= 0.0,
         "camera_rotation_sigma_deg must be >= 0");
+  check(std::isfinite(station_center_tolerance) && station_center_tolerance >= 0.0,
+        "station_center_tolerance must be >= 0");
   check(min_camera_observations >= 0, "min_camera_observations must be >= 0");
   check(max_num_iterations >= 0, "max_num_iterations must be >= 0");
   check(std::isfinite(function_tolerance) && function_tolerance >= 0.0 &&
@@ -295,15 +415,83 @@ GeneralizedBaSummary RunGeneralizedBundleAdjustment(
     }
   }
 
-  ceres::Problem::Options problem_options;
-  problem_options.loss_function_ownership = ceres::TAKE_OWNERSHIP;
-  ceres::Problem problem(problem_options);
-  ceres::LossFunction* reprojection_loss = new ceres::HuberLoss(options.huber_delta);
+  // The losses outlive the problem, which does not own them: Ceres deletes a loss only through a
+  // residual block that uses it, and a solve without space terms would leak it.
+  ceres::HuberLoss reprojection_loss_function(options.huber_delta);
+  ceres::LossFunction* reprojection_loss = &reprojection_loss_function;
   // Holds the plain Huber loss while the unweighted sums are taken, omega * Huber for the solve.
-  auto* space_loss = new ceres::LossFunctionWrapper(new ceres::HuberLoss(options.huber_delta),
-                                                    ceres::TAKE_OWNERSHIP);
+  ceres::LossFunctionWrapper space_loss_function(new ceres::HuberLoss(options.huber_delta),
+                                                 ceres::TAKE_OWNERSHIP);
+  ceres::LossFunctionWrapper* space_loss = &space_loss_function;
+  ceres::Problem::Options problem_options;
+  problem_options.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(problem_options);
   std::vector<ceres::ResidualBlockId> reprojection_blocks, ground_blocks, aerial_blocks;
   GeneralizedBaSummary summary;
+
+  // Stations: one centre block each; an image of a station is posed by its rotation and that
+  // centre, its translation block left out of the problem.
+  const Stations stations = FindStations(*model, options.station_center_tolerance);
+  summary.num_stations = static_cast<int>(stations.centers.size());
+  const auto station_of = [&](const geom::Image& image) {
+    auto it = stations.of_image.find(image.image_id);
+    return it == stations.of_image.end() ? -1 : it->second;
+  };
+
+  // The parameters live in two arrays, the points' (eliminated) and the rest, filled in model
+  // order: Ceres orders an elimination group's blocks by address, so blocks spread over the
+  // model, the scans and this function's locals would be summed in an order that depends on where
+  // the allocator put them, and the result would change with it in the last bits.
+  const size_t num_images = model->images.size();
+  const size_t num_scans = scans.size();
+  std::unordered_map<uint32_t, size_t> image_index;
+  std::unordered_map<uint64_t, size_t> point_index;
+  std::vector<double> point_params(3 * (model->points3D.size() + num_mesh_hits));
+  std::vector<double> pose_params(7 * num_images + 3 * stations.centers.size() + 8 * num_scans + 1);
+  const auto rotation_of = [&](size_t image) { return &pose_params[7 * image]; };
+  const auto translation_of = [&](size_t image) { return &pose_params[7 * image + 4]; };
+  const auto center_of = [&](size_t station) { return &pose_params[7 * num_images + 3 * station]; };
+  const size_t scans_begin = 7 * num_images + 3 * stations.centers.size();
+  const auto scan_rotation = [&](size_t scan) { return &pose_params[scans_begin + 7 * scan]; };
+  const auto scan_translation = [&](size_t scan) {
+    return &pose_params[scans_begin + 7 * scan + 4];
+  };
+  double* const shared_scale = &pose_params[scans_begin + 7 * num_scans];
+  const auto held_scale = [&](size_t scan) {
+    return &pose_params[scans_begin + 7 * num_scans + 1 + scan];
+  };
+  for (const geom::Image& image : model->images) {
+    const size_t i = image_index.emplace(image.image_id, image_index.size()).first->second;
+    std::copy_n(image.cam_from_world.rotation.coeffs().data(), 4, rotation_of(i));
+    std::copy_n(image.cam_from_world.translation.data(), 3, translation_of(i));
+  }
+  for (size_t k = 0; k < stations.centers.size(); ++k)
+    std::copy_n(stations.centers[k].data(), 3, center_of(k));
+  for (size_t i = 0; i < num_scans; ++i) {
+    std::copy_n(scans[i].rotation.coeffs().data(), 4, scan_rotation(i));
+    std::copy_n(scans[i].translation.data(), 3, scan_translation(i));
+    *held_scale(i) = scans[i].scale;
+  }
+  *shared_scale = scans.empty() ? 1.0 : scans.front().scale;
+  for (const geom::Point3D& point : model->points3D) {
+    const size_t k = point_index.emplace(point.point3D_id, point_index.size()).first->second;
+    std::copy_n(point.xyz.data(), 3, &point_params[3 * k]);
+  }
+
+  const auto add_reprojection = [&](const geom::Image& image, const geom::Camera& camera,
+                                    const Eigen::Vector2d& xy, double* point) {
+    const int station = station_of(image);
+    const size_t i = image_index.at(image.image_id);
+    if (station < 0) {
+      return problem.AddResidualBlock(
+          ReprojectionCost::Create(camera, xy, options.reprojection_sigma_px), reprojection_loss,
+          rotation_of(i), translation_of(i), point);
+    }
+    return problem.AddResidualBlock(
+        StationReprojectionCost::Create(camera, xy, options.reprojection_sigma_px,
+                                        stations.offset_of_image.at(image.image_id)),
+        reprojection_loss, rotation_of(i), center_of(station), point);
+  };
 
   // Reprojection terms: every observation in front of its camera of a point seen twice or tied to
   // a laser point.
@@ -333,32 +521,25 @@ GeneralizedBaSummary RunGeneralizedBundleAdjustment(
       summary.num_skipped_observations += static_cast<int>(observations.size());
       continue;
     }
+    double* xyz = &point_params[3 * point_index.at(point.point3D_id)];
     for (const Observation& o : observations) {
-      reprojection_blocks.push_back(problem.AddResidualBlock(
-          ReprojectionCost::Create(*o.camera, o.xy, options.reprojection_sigma_px),
-          reprojection_loss, o.image->cam_from_world.rotation.coeffs().data(),
-          o.image->cam_from_world.translation.data(), point.xyz.data()));
+      reprojection_blocks.push_back(add_reprojection(*o.image, *o.camera, o.xy, xyz));
       ++observations_per_image[o.image->image_id];
     }
-    if (!problem.HasParameterBlock(point.xyz.data()))
-      problem.AddParameterBlock(point.xyz.data(), 3);
-    point_blocks.push_back(point.xyz.data());
+    if (!problem.HasParameterBlock(xyz)) problem.AddParameterBlock(xyz, 3);
+    point_blocks.push_back(xyz);
   }
   summary.num_points = static_cast<int>(point_blocks.size());
   summary.num_observations = static_cast<int>(reprojection_blocks.size());
 
   // Scan parameters: the shared scale (or each held scan's own), rotation and translation.
-  double shared_scale = scans.empty() ? 1.0 : scans.front().scale;
-  std::vector<double> held_scales;
-  for (const geom::Sim3& scan : scans) held_scales.push_back(scan.scale);
-  auto scale_of = [&](int scan) {
-    return options.refine_scans ? &shared_scale : &held_scales[scan];
+  const auto scale_of = [&](int scan) {
+    return options.refine_scans ? shared_scale : held_scale(scan);
   };
 
   // Space terms; mesh hits get a new point with their one observation (none for a plain BA, where
   // they would carry nothing).
-  std::vector<Eigen::Vector3d> mesh_points;
-  mesh_points.reserve(num_mesh_hits);
+  size_t next_mesh_point = model->points3D.size();
   for (const SpaceCorrespondence& c : correspondences) {
     double* point = nullptr;
     if (c.point3D_id == geom::kInvalidPoint3DId) {
@@ -372,23 +553,19 @@ GeneralizedBaSummary RunGeneralizedBundleAdjustment(
         ++summary.num_skipped_observations;
         continue;
       }
-      mesh_points.push_back(initial);
-      point = mesh_points.back().data();
-      reprojection_blocks.push_back(problem.AddResidualBlock(
-          ReprojectionCost::Create(*camera, c.xy_captured, options.reprojection_sigma_px),
-          reprojection_loss, image->cam_from_world.rotation.coeffs().data(),
-          image->cam_from_world.translation.data(), point));
+      point = &point_params[3 * next_mesh_point++];
+      std::copy_n(initial.data(), 3, point);
+      reprojection_blocks.push_back(add_reprojection(*image, *camera, c.xy_captured, point));
       ++observations_per_image[image->image_id];
       point_blocks.push_back(point);
       ++summary.num_mesh_points;
     } else {
-      point = model->points3D.Find(c.point3D_id)->xyz.data();
+      point = &point_params[3 * point_index.at(c.point3D_id)];
     }
-    geom::Sim3& scan = scans[c.scan];
     const double sigma = options.space_sigma_base + options.space_sigma_per_metre * c.range;
     const ceres::ResidualBlockId id = problem.AddResidualBlock(
-        SpaceCost::Create(c.point_in_scan, sigma), space_loss, scan.rotation.coeffs().data(),
-        scan.translation.data(), scale_of(c.scan), point);
+        SpaceCost::Create(c.point_in_scan, sigma), space_loss, scan_rotation(c.scan),
+        scan_translation(c.scan), scale_of(c.scan), point);
     if (c.kind == SpaceTermKind::kGround) {
       ground_blocks.push_back(id);
     } else {
@@ -398,22 +575,42 @@ GeneralizedBaSummary RunGeneralizedBundleAdjustment(
   summary.num_ground = static_cast<int>(ground_blocks.size());
   summary.num_aerial = static_cast<int>(aerial_blocks.size());
 
-  // Manifolds and what is held.
-  for (geom::Image& image : model->images) {
-    double* q = image.cam_from_world.rotation.coeffs().data();
+  // Manifolds and what is held. A station's centre is held when its images together have too few
+  // terms, and has one prior, as one camera centre.
+  std::vector<int> observations_per_station(stations.centers.size(), 0);
+  for (const auto& [image_id, count] : observations_per_image) {
+    const auto it = stations.of_image.find(image_id);
+    if (it != stations.of_image.end()) observations_per_station[it->second] += count;
+  }
+  for (size_t k = 0; k < stations.centers.size(); ++k) {
+    double* center = center_of(k);
+    if (!problem.HasParameterBlock(center)) continue;
+    if (observations_per_station[k] < options.min_camera_observations) {
+      problem.SetParameterBlockConstant(center);
+    }
+    if (options.camera_center_sigma > 0.0) {
+      problem.AddResidualBlock(
+          StationCenterPriorCost::Create(stations.centers[k], options.camera_center_sigma), nullptr,
+          center);
+    }
+  }
+  for (const geom::Image& image : model->images) {
+    const size_t i = image_index.at(image.image_id);
+    double* q = rotation_of(i);
     if (!problem.HasParameterBlock(q)) continue;
     Require(image.cam_from_world.rotation.coeffs().allFinite() &&
                 image.cam_from_world.translation.allFinite(),
             "image " + std::to_string(image.image_id) + " has a non-finite pose");
     problem.SetManifold(q, new ceres::EigenQuaternionManifold);
+    const bool in_station = station_of(image) >= 0;
     if (observations_per_image[image.image_id] < options.min_camera_observations) {
       problem.SetParameterBlockConstant(q);
-      problem.SetParameterBlockConstant(image.cam_from_world.translation.data());
+      if (!in_station) problem.SetParameterBlockConstant(translation_of(i));
     }
-    if (options.camera_center_sigma > 0.0) {
+    if (options.camera_center_sigma > 0.0 && !in_station) {
       problem.AddResidualBlock(
           CameraCenterPriorCost::Create(image.cam_from_world.Origin(), options.camera_center_sigma),
-          nullptr, q, image.cam_from_world.translation.data());
+          nullptr, q, translation_of(i));
     }
     if (options.camera_rotation_sigma_deg > 0.0) {
       problem.AddResidualBlock(
@@ -423,21 +620,21 @@ GeneralizedBaSummary RunGeneralizedBundleAdjustment(
     }
     ++summary.num_images;
   }
-  for (geom::Sim3& scan : scans) {
-    double* q = scan.rotation.coeffs().data();
+  for (size_t i = 0; i < num_scans; ++i) {
+    double* q = scan_rotation(i);
     if (!problem.HasParameterBlock(q)) continue;
     problem.SetManifold(q, new ceres::EigenQuaternionManifold);
     if (!scans_free) {
       problem.SetParameterBlockConstant(q);
-      problem.SetParameterBlockConstant(scan.translation.data());
+      problem.SetParameterBlockConstant(scan_translation(i));
     }
   }
-  for (double& scale : held_scales) {
-    if (problem.HasParameterBlock(&scale)) problem.SetParameterBlockConstant(&scale);
+  for (size_t i = 0; i < num_scans; ++i) {
+    if (problem.HasParameterBlock(held_scale(i))) problem.SetParameterBlockConstant(held_scale(i));
   }
-  if (problem.HasParameterBlock(&shared_scale)) {
-    problem.SetParameterLowerBound(&shared_scale, 0, 1e-12 * shared_scale);
-    if (!scans_free) problem.SetParameterBlockConstant(&shared_scale);
+  if (problem.HasParameterBlock(shared_scale)) {
+    problem.SetParameterLowerBound(shared_scale, 0, 1e-12 * *shared_scale);
+    if (!scans_free) problem.SetParameterBlockConstant(shared_scale);
   }
 
   // The gauge: unless held scans fix it, hold the best-observed camera and the scale coordinate of
@@ -445,9 +642,9 @@ GeneralizedBaSummary RunGeneralizedBundleAdjustment(
   const bool scans_fix_gauge =
       !scans_free && !omega_zero && (!ground_blocks.empty() || !aerial_blocks.empty());
   if (!scans_fix_gauge) {
-    geom::Image* anchor = nullptr;
+    const geom::Image* anchor = nullptr;
     int most = -1;
-    for (geom::Image& image : model->images) {
+    for (const geom::Image& image : model->images) {
       auto it = observations_per_image.find(image.image_id);
       if (it != observations_per_image.end() && it->second > most) {
         most = it->second;
@@ -455,13 +652,17 @@ GeneralizedBaSummary RunGeneralizedBundleAdjustment(
       }
     }
     if (anchor != nullptr) {
-      problem.SetParameterBlockConstant(anchor->cam_from_world.rotation.coeffs().data());
-      problem.SetParameterBlockConstant(anchor->cam_from_world.translation.data());
+      const int anchor_station = station_of(*anchor);
+      const size_t a = image_index.at(anchor->image_id);
+      problem.SetParameterBlockConstant(rotation_of(a));
+      problem.SetParameterBlockConstant(anchor_station < 0 ? translation_of(a)
+                                                           : center_of(anchor_station));
       const Eigen::Vector3d anchor_centre = anchor->cam_from_world.Origin();
-      geom::Image* second = nullptr;
+      const geom::Image* second = nullptr;
       double farthest = 0.0;
-      for (geom::Image& image : model->images) {
+      for (const geom::Image& image : model->images) {
         if (&image == anchor || observations_per_image.count(image.image_id) == 0) continue;
+        if (anchor_station >= 0 && station_of(image) == anchor_station) continue;
         const double d = (image.cam_from_world.Origin() - anchor_centre).norm();
         if (d > farthest) {
           farthest = d;
@@ -469,16 +670,20 @@ GeneralizedBaSummary RunGeneralizedBundleAdjustment(
         }
       }
       if (second != nullptr) {
-        // Scaling the SfM about the anchor's centre by c moves t_2 by (c - 1) R_2 (C_1 - C_2):
-        // hold the coordinate that moves most.
+        // Scaling the SfM about the anchor's centre by c moves t_2 by (c - 1) R_2 (C_1 - C_2),
+        // and a station's centre C_2 by (c - 1) (C_2 - C_1): hold the coordinate that moves most.
+        const int second_station = station_of(*second);
         const Eigen::Vector3d moves =
-            second->cam_from_world.rotation * (anchor_centre - second->cam_from_world.Origin());
+            second_station < 0 ? Eigen::Vector3d(second->cam_from_world.rotation *
+                                                 (anchor_centre - second->cam_from_world.Origin()))
+                               : Eigen::Vector3d(second->cam_from_world.Origin() - anchor_centre);
         int axis = 0;
         moves.cwiseAbs().maxCoeff(&axis);
-        problem.SetManifold(second->cam_from_world.translation.data(),
+        problem.SetManifold(second_station < 0 ? translation_of(image_index.at(second->image_id))
+                                               : center_of(second_station),
                             new ceres::SubsetManifold(3, {axis}));
-      } else if (problem.HasParameterBlock(&shared_scale)) {
-        problem.SetParameterBlockConstant(&shared_scale);  // one camera cannot fix the scale
+      } else if (problem.HasParameterBlock(shared_scale)) {
+        problem.SetParameterBlockConstant(shared_scale);  // one camera cannot fix the scale
       }
     }
   }
@@ -572,12 +777,29 @@ GeneralizedBaSummary RunGeneralizedBundleAdjustment(
   summary.final.ground = SumOfRho(&problem, ground_blocks);
   summary.final.aerial = SumOfRho(&problem, aerial_blocks);
 
-  for (geom::Image& image : model->images) image.cam_from_world.rotation.normalize();
-  for (size_t i = 0; i < scans.size(); ++i) {
-    scans[i].rotation.normalize();
-    scans[i].scale = options.refine_scans ? shared_scale : held_scales[i];
+  // Back into the model and the scans; an image of a station takes the station's centre as solved
+  // plus its own offset.
+  for (geom::Image& image : model->images) {
+    const size_t i = image_index.at(image.image_id);
+    image.cam_from_world.rotation =
+        Eigen::Map<const Eigen::Quaterniond>(rotation_of(i)).normalized();
+    const int station = station_of(image);
+    image.cam_from_world.translation =
+        station < 0 ? Eigen::Vector3d(Eigen::Map<const Eigen::Vector3d>(translation_of(i)))
+                    : Eigen::Vector3d(-(image.cam_from_world.rotation *
+                                        (Eigen::Map<const Eigen::Vector3d>(center_of(station)) +
+                                         stations.offset_of_image.at(image.image_id))));
   }
-  summary.scale = scans.empty() ? shared_scale : scans.front().scale;
+  for (geom::Point3D& point : model->points3D) {
+    point.xyz =
+        Eigen::Map<const Eigen::Vector3d>(&point_params[3 * point_index.at(point.point3D_id)]);
+  }
+  for (size_t i = 0; i < num_scans; ++i) {
+    scans[i].rotation = Eigen::Map<const Eigen::Quaterniond>(scan_rotation(i)).normalized();
+    scans[i].translation = Eigen::Map<const Eigen::Vector3d>(scan_translation(i));
+    scans[i].scale = options.refine_scans ? *shared_scale : *held_scale(i);
+  }
+  summary.scale = scans.empty() ? *shared_scale : scans.front().scale;
   summary.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return summary;
 }

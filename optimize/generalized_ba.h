@@ -20,6 +20,14 @@
 // SfM's scale), as COLMAP does, so the result stays in the input SfM's frame and s measures the
 // SfM's scale against the laser; when the scans are held constant they fix the gauge themselves.
 //
+// Stations. The ground images of a station are taken from one tripod (a panoramic head turning
+// about one centre), so images whose input centres lie within station_center_tolerance of each
+// other share one centre parameter, each keeping its own rotation and its input offset from the
+// station's mean centre, as a photogrammetry package's camera stations do. Moved independently,
+// the 45 centres of a station spread by 15 mm (median) on the small world, a false baseline the
+// points then use; shared, the fine cameras' RMS against truth is 15.1 mm instead of 20.1 (input
+// 13.6) and the reference-pair RMS 279 mm instead of 282.
+//
 // Correspondences whose SfM side is a mesh hit (no SfM point) get a new point with the single
 // observation of the captured image plus the space term: the match says that this pixel of image j
 // sees that laser point, which constrains camera j against the scan (2 + 3 equations for 3
@@ -86,6 +94,9 @@ struct GeneralizedBaOptions {
   // about its centres with its points (the small world: 5 deg, a well-triangulated point moved
   // 0.87 m with sub-pixel residuals). An SfM's rotations are good to a few hundredths of a degree.
   double camera_rotation_sigma_deg = 0.2;
+  // Images whose centres lie within this distance (SfM units; chained, as one station) share one
+  // centre parameter; 0 gives every image its own.
+  double station_center_tolerance = 0.01;
   // A camera with fewer reprojection terms than this keeps its pose: a handful of observations,
   // some of them wrong matches, can turn it by degrees (COLMAP registers no image on so few).
   int min_camera_observations = 15;
@@ -110,8 +121,8 @@ struct GeneralizedBaOptions {
   bool show_progress = false;
 
   // Throws std::invalid_argument for a non-finite value, cost_ratio <= 0, huber_delta <= 0, a sigma
-  // <= 0 (base) or < 0 (per metre), max_num_iterations < 0, tolerances < 0, num_threads < 1 or
-  // image limits < 0.
+  // <= 0 (base) or < 0 (per metre), station_center_tolerance < 0, max_num_iterations < 0,
+  // tolerances < 0, num_threads < 1 or image limits < 0.
   void Check() const;
 };
 
@@ -134,6 +145,7 @@ struct GeneralizedBaSummary {
   GbaTermCosts initial;
   GbaTermCosts final;
   int num_images = 0;                // refined cameras (the gauge camera included)
+  int num_stations = 0;              // groups of two or more images sharing one centre
   int num_points = 0;                // refined SfM points
   int num_observations = 0;          // reprojection terms
   int num_ground = 0;                // E_S^G terms

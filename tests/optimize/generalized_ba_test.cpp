@@ -35,7 +35,10 @@ struct Scene {
   double scale = 1.03;                      // SfM units per metre
 };
 
-Scene MakeScene(uint64_t seed, double pixel_noise, double laser_noise, int per_scan = 60) {
+// 24 cameras on a circle looking at the points; with images_per_station k, the cameras come in
+// groups of k sharing the centre of the group's first, turned 10 deg apart about the vertical.
+Scene MakeScene(uint64_t seed, double pixel_noise, double laser_noise, int per_scan = 60,
+                int images_per_station = 1) {
   std::mt19937 rng(static_cast<uint32_t>(seed));
   std::uniform_real_distribution<double> u(-1.0, 1.0);
   Scene scene;
@@ -50,9 +53,12 @@ Scene MakeScene(uint64_t seed, double pixel_noise, double laser_noise, int per_s
   }
   std::normal_distribution<double> pixel(0.0, pixel_noise);
   for (uint32_t j = 0; j < 24; ++j) {
-    const double a = 2 * kPi * j / 24;
+    const uint32_t first = j - j % images_per_station;
+    const double a = 2 * kPi * first / 24;
     const Eigen::Vector3d centre(14 * std::cos(a), 14 * std::sin(a), 2.5 + 1.5 * std::sin(3 * a));
-    const Eigen::Vector3d z = (Eigen::Vector3d(0, 0, 2) - centre).normalized();
+    const double turn = (kPi / 18) * (j % images_per_station - 0.5 * (images_per_station - 1));
+    const Eigen::Vector3d z = Eigen::AngleAxisd(turn, Eigen::Vector3d::UnitZ()) *
+                              (Eigen::Vector3d(0, 0, 2) - centre).normalized();
     const Eigen::Vector3d x = z.cross(Eigen::Vector3d::UnitZ()).normalized();
     const Eigen::Vector3d y = z.cross(x);
     Eigen::Matrix3d world_from_cam;
@@ -365,6 +371,71 @@ TEST(GeneralizedBa, OmegaZeroIsAPlainBundleAdjustment) {
   }
   const double per_observation = summary.final.reprojection / summary.num_observations;
   EXPECT_LT(per_observation, 3.0);
+}
+
+// The spread of the centres of the images of each station (groups of 3 in image order).
+double StationSpread(const geom::Reconstruction& model) {
+  double spread = 0.0;
+  for (uint32_t j = 1; j <= model.images.size(); ++j) {
+    const uint32_t first = j - (j - 1) % 3;
+    spread = std::max(spread, (model.images.Find(j)->cam_from_world.Origin() -
+                               model.images.Find(first)->cam_from_world.Origin())
+                                  .norm());
+  }
+  return spread;
+}
+
+TEST(GeneralizedBa, ImagesOfAStationKeepTheirSharedCentre) {
+  const Scene scene = MakeScene(17, 0.5, 0.002, 60, 3);
+  ASSERT_LT(StationSpread(scene.truth), 1e-12);
+  // The start: each station moved as one (5 cm), each image turned on its own (0.3 deg).
+  std::mt19937 rng(5);
+  Start start{scene.truth, scene.sfm_from_scan, scene.correspondences};
+  Eigen::Vector3d shift = Eigen::Vector3d::Zero();
+  for (geom::Image& image : start.model.images) {
+    if ((image.image_id - 1) % 3 == 0) shift = Noise3(rng, 0.05);
+    const Eigen::Vector3d centre = image.cam_from_world.Origin() + shift;
+    const Eigen::Quaterniond r = SmallRotation(rng, 0.3) * image.cam_from_world.rotation;
+    image.cam_from_world = geom::Rigid3(r, -(r * centre));
+  }
+  GeneralizedBaOptions options = TestOptions();
+  Start stations = start;
+  const GeneralizedBaSummary summary = RunGeneralizedBundleAdjustment(
+      options, stations.correspondences, &stations.model, &stations.sfm_from_scan);
+  EXPECT_EQ(summary.num_stations, 8);
+  EXPECT_LT(StationSpread(stations.model), 1e-9);
+  const Errors e = Compare(scene, stations.model, stations.sfm_from_scan);
+  EXPECT_LT(e.camera_centre_rms, 0.01);
+  // Each image on its own: the centres drift apart, fitting the pixel noise.
+  options.station_center_tolerance = 0.0;
+  Start images = start;
+  EXPECT_EQ(RunGeneralizedBundleAdjustment(options, images.correspondences, &images.model,
+                                           &images.sfm_from_scan)
+                .num_stations,
+            0);
+  EXPECT_GT(StationSpread(images.model), 1e-4);
+}
+
+TEST(GeneralizedBa, ResultDoesNotDependOnWhereTheInputIsAllocated) {
+  const Scene scene = MakeScene(3, 0.5, 0.002);
+  const Start start = Perturb(scene, 4);
+  Start a = start;
+  RunGeneralizedBundleAdjustment(TestOptions(), a.correspondences, &a.model, &a.sfm_from_scan);
+  // The same input copied after other allocations, so its blocks lie elsewhere and in another
+  // order relative to the solver's own.
+  std::vector<std::unique_ptr<double[]>> padding;
+  for (int k = 0; k < 64; ++k) padding.emplace_back(new double[1000 + 97 * k]);
+  auto b = std::make_unique<Start>(start);
+  RunGeneralizedBundleAdjustment(TestOptions(), b->correspondences, &b->model, &b->sfm_from_scan);
+  for (const geom::Image& image : a.model.images) {
+    const geom::Image& other = *b->model.images.Find(image.image_id);
+    EXPECT_EQ(image.cam_from_world.rotation.coeffs(), other.cam_from_world.rotation.coeffs());
+    EXPECT_EQ(image.cam_from_world.translation, other.cam_from_world.translation);
+  }
+  for (const geom::Point3D& p : a.model.points3D)
+    EXPECT_EQ(p.xyz, b->model.points3D.Find(p.point3D_id)->xyz);
+  EXPECT_EQ(a.sfm_from_scan[1].translation, b->sfm_from_scan[1].translation);
+  EXPECT_EQ(a.sfm_from_scan[1].scale, b->sfm_from_scan[1].scale);
 }
 
 TEST(GeneralizedBa, RejectsBadInput) {
