@@ -1,16 +1,26 @@
-// Precision, recall and F-score of a reconstruction against a ground-truth cloud, after the Tanks
-// and Temples benchmark (Knapitsch et al. 2017), as the paper's Table reconstruction uses them:
-// both clouds are resampled on a uniform voxel grid of size τ/2, precision is the share of
-// reconstruction points whose nearest ground-truth point is closer than τ, recall the share of
-// ground-truth points whose nearest reconstruction point is closer than τ, and
-// F = 2 P R / (P + R). The distances are computed once, so a whole curve over τ costs nothing more.
+// Precision, recall and F-score of reconstructions against the true surface, after the Tanks and
+// Temples benchmark (Knapitsch et al. 2017), as the paper's Table reconstruction uses them: the
+// ground truth is the surface sampled densely (geom::SurfaceSampler), both clouds are resampled on
+// a uniform voxel grid of size τ/2, precision is the share of reconstruction points whose nearest
+// ground-truth point is closer than τ, recall the share of ground-truth points whose nearest
+// reconstruction point is closer than τ, and F = 2 P R / (P + R).
+//
+// The dense ground truth (~1e9 samples, ~3e8 voxels on the `small` world) is never held: the
+// surface is swept in square columns ("tiles", whole voxels wide, all heights), each tile's samples
+// streamed from the sampler and voxelized as they come, scored against every reconstruction, and
+// dropped. A tile is voxelized with a margin (the largest threshold) around it, so that distances
+// below that threshold are exact, the same as with the whole cloud in memory; larger ones are not
+// resolved (+inf) and count as misses at every threshold.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <span>
 #include <vector>
 
 #include <Eigen/Core>
+
+#include "geom/surface_sampler.h"
 
 namespace scanmerge::pipeline {
 
@@ -19,29 +29,56 @@ namespace scanmerge::pipeline {
 std::vector<Eigen::Vector3f> VoxelDownsample(std::span<const Eigen::Vector3f> points,
                                              double voxel_size);
 
-struct CloudDistancesOptions {
-  double voxel_size = 0.025;  // τ/2 of the reference τ
+// Two regions a score can be restricted to (indoor and outdoor in eval).
+constexpr int kNumRegions = 2;
+
+struct CompletenessOptions {
+  double voxel_size = 0.005;  // τ/2 of the reference τ
+  // Every τ a score is wanted at, ascending, > 0; the largest is the margin of exact distances.
+  std::vector<double> thresholds = {0.01};
+  double tile_size = 2.0;  // metres; rounded to whole voxels
+  // The ground-truth voxels kept for a picture: the first of each cube of preview_factor^3
+  // voxels (1: all of them; 0: none), with their distances to reconstruction `preview_method`.
+  int preview_factor = 0;
+  int preview_method = 0;
   int threads = 2;
   void Check() const;
 };
 
-// Both clouds downsampled, and each point's distance to the nearest point of the other cloud
-// (+inf when the other cloud is empty).
-struct CloudDistances {
-  double voxel_size = 0.0;
-  std::vector<Eigen::Vector3f> reconstruction;
-  std::vector<Eigen::Vector3f> ground_truth;
-  std::vector<float> reconstruction_to_gt;  // per reconstruction point
-  std::vector<float> gt_to_reconstruction;  // per ground-truth point
-  // Index into ground_truth of each reconstruction point's nearest ground-truth point (0 when the
-  // ground truth is empty), so that a labelling of the ground truth (indoor, outdoor) crops the
-  // reconstruction the same way.
-  std::vector<uint32_t> reconstruction_nearest_gt;
+// What one reconstruction scored against the ground truth.
+struct CompletenessDistances {
+  std::vector<float> reconstruction_to_gt;  // per point; +inf at or beyond the largest threshold
+  // The region of each point's nearest ground-truth voxel; for a point with none within the
+  // largest threshold, the region of the nearest patch of the surface.
+  std::vector<uint8_t> reconstruction_region;
+  // gt_histogram[region][b]: ground-truth voxels whose distance d to the reconstruction has b
+  // thresholds <= d (b = thresholds.size(): not closer than any).
+  std::array<std::vector<uint64_t>, kNumRegions> gt_histogram;
 };
 
-CloudDistances ComputeCloudDistances(std::span<const Eigen::Vector3f> reconstruction,
-                                     std::span<const Eigen::Vector3f> ground_truth,
-                                     const CloudDistancesOptions& options);
+struct Completeness {
+  double voxel_size = 0.0;
+  std::vector<double> thresholds;
+  std::vector<CompletenessDistances> methods;
+  std::array<uint64_t, kNumRegions> num_ground_truth = {0, 0};  // voxels per region
+  uint64_t num_samples_streamed = 0;  // surface samples drawn (patches on tile borders twice)
+  // Ground-truth voxels kept for a picture (CompletenessOptions::preview_factor), and their
+  // distances to the preview method's reconstruction (+inf: not within the largest threshold).
+  std::vector<Eigen::Vector3f> preview;
+  std::vector<float> preview_distance;
+};
+
+// Scores every reconstruction against the surface of `sampler`. Each reconstruction is in the
+// frame of the sampled mesh and already downsampled: VoxelDownsample(points, voxel_size), so that
+// the caller keeps one copy of it and never all the raw clouds at once. `face_region` gives each
+// mesh face's region (< kNumRegions), or is empty (all 0); a ground-truth voxel takes the region
+// of the face of its first sample. The result does not depend on the threads or the tile size (the
+// preview's order does). Throws scanmerge::Error for bad options or a face_region of the wrong
+// size.
+Completeness ComputeCompleteness(std::span<const std::vector<Eigen::Vector3f>> reconstructions,
+                                 const geom::SurfaceSampler& sampler,
+                                 std::span<const uint8_t> face_region,
+                                 const CompletenessOptions& options);
 
 struct PrecisionRecall {
   double tau = 0.0;
@@ -52,16 +89,11 @@ struct PrecisionRecall {
   size_t num_ground_truth = 0;
 };
 
-// Scores at `tau`. With `gt_in_region` (one flag per ground-truth point), only the ground-truth
-// points in the region count, and only the reconstruction points whose nearest ground-truth point
-// is in it.
-PrecisionRecall ScoreAt(const CloudDistances& distances, double tau,
-                        const std::vector<uint8_t>* gt_in_region = nullptr);
-
-// ScoreAt for each τ of `taus`, from the same distances.
-std::vector<PrecisionRecall> ScoreCurve(const CloudDistances& distances,
-                                        std::span<const double> taus,
-                                        const std::vector<uint8_t>* gt_in_region = nullptr);
+// The scores of `method` at thresholds[threshold]: over every point (region -1), or over the
+// ground-truth voxels of `region` and the reconstruction points whose nearest ground-truth voxel is
+// in it.
+PrecisionRecall ScoreAt(const Completeness& completeness, size_t method, size_t threshold,
+                        int region = -1);
 
 // `count` thresholds spread evenly over (0, max_tau]: max_tau * (i + 1) / count.
 std::vector<double> CurveThresholds(double max_tau, int count);

@@ -8,6 +8,7 @@
 #include <numeric>
 #include <tuple>
 #include <unordered_map>
+#include <unordered_set>
 
 #include <fmt/format.h>
 
@@ -155,11 +156,22 @@ EvalTruth LoadEvalTruth(const Workspace& workspace) {
   }
   if (const fs::path path = truth / "world.json"; fs::exists(path)) {
     const std::string file = path.string();
-    const double spacing = NumberMember(ReadJsonFile(file), "gt_spacing", file, "");
-    if (!(spacing > 0.0)) throw Error(file, "gt_spacing", "expected a number > 0");
-    result.gt_spacing = spacing;
+    const json world = ReadJsonFile(file);
+    geom::SurfaceSamplerOptions sampling;
+    sampling.spacing = NumberMember(world, "gt_spacing", file, "");
+    sampling.patch_size = NumberMember(world, "gt_patch_size", file, "");
+    const json& seed = JsonMember(world, "gt_seed", file, "");
+    if (!seed.is_number_unsigned()) throw Error(file, "gt_seed", "expected an integer >= 0");
+    sampling.seed = seed.get<uint64_t>();
+    if (!(sampling.spacing > 0.0)) throw Error(file, "gt_spacing", "expected a number > 0");
+    if (!(sampling.patch_size > 0.0)) throw Error(file, "gt_patch_size", "expected a number > 0");
+    result.gt_sampling = sampling;
+    if (world.contains("reference_radius")) {
+      const double radius = NumberMember(world, "reference_radius", file, "");
+      if (!(radius > 0.0)) throw Error(file, "reference_radius", "expected a number > 0");
+      result.reference_radius = radius;
+    }
   }
-  if (fs::exists(truth / "gt_dense.ply")) result.gt_dense = truth / "gt_dense.ply";
   if (fs::exists(truth / "mesh.ply") && fs::exists(truth / "faces.csv")) {
     result.mesh = truth / "mesh.ply";
     result.faces = truth / "faces.csv";
@@ -329,84 +341,53 @@ std::vector<Eigen::Vector3f> GroundSfmPoints(const geom::Reconstruction& model,
   return points;
 }
 
-std::vector<uint8_t> LabelIndoor(std::span<const Eigen::Vector3f> points, const fs::path& mesh_path,
-                                 const fs::path& faces_path, double spacing) {
-  if (!(spacing > 0.0)) throw Error("", "spacing", "must be > 0");
-  const geom::Mesh mesh = geom::ReadPlyMesh(mesh_path.string());
+std::vector<uint8_t> ReadFaceIndoor(const fs::path& faces_path, size_t num_faces) {
   // faces.csv: face,material,low_texture,complex,indoor,area (a header, one line per face).
-  std::vector<uint8_t> face_indoor(mesh.NumFaces(), 0);
-  std::vector<uint8_t> seen(mesh.NumFaces(), 0);
+  std::vector<uint8_t> face_indoor(num_faces, 0);
+  std::vector<uint8_t> seen(num_faces, 0);
+  geom::TextReader reader(faces_path.string());
+  std::string_view line;
+  if (!reader.NextLine(&line)) reader.Fail("empty file: expected a header");
+  int indoor_column = -1, face_column = -1;
   {
-    geom::TextReader reader(faces_path.string());
-    std::string_view line;
-    if (!reader.NextLine(&line)) reader.Fail("empty file: expected a header");
-    int indoor_column = -1, face_column = -1;
-    {
-      int column = 0;
-      size_t start = 0;
-      const std::string header(line);
-      while (start <= header.size()) {
-        const size_t comma = std::min(header.find(',', start), header.size());
-        const std::string name = header.substr(start, comma - start);
-        if (name == "indoor") indoor_column = column;
-        if (name == "face") face_column = column;
-        ++column;
-        start = comma + 1;
-      }
-    }
-    if (indoor_column < 0 || face_column < 0) reader.Fail("expected columns face and indoor");
-    while (reader.NextLine(&line)) {
-      if (line.empty()) continue;
-      std::vector<std::string_view> fields;
-      size_t start = 0;
-      while (start <= line.size()) {
-        const size_t comma = std::min(line.find(',', start), line.size());
-        fields.push_back(line.substr(start, comma - start));
-        start = comma + 1;
-      }
-      int64_t face = 0, flag = 0;
-      if (static_cast<int>(fields.size()) <= std::max(indoor_column, face_column) ||
-          !geom::ParseNumber(fields[face_column], &face) ||
-          !geom::ParseNumber(fields[indoor_column], &flag) || (flag != 0 && flag != 1)) {
-        reader.Fail("expected a face index and an indoor flag 0 or 1");
-      }
-      if (face < 0 || face >= static_cast<int64_t>(mesh.NumFaces())) {
-        reader.Fail(fmt::format("face {} is not in {} ({} faces)", face, mesh_path.string(),
-                                mesh.NumFaces()));
-      }
-      face_indoor[face] = static_cast<uint8_t>(flag);
-      seen[face] = 1;
-    }
-    if (std::find(seen.begin(), seen.end(), 0) != seen.end()) {
-      throw Error(faces_path.string(), "", "does not label every face of the mesh");
+    int column = 0;
+    size_t start = 0;
+    const std::string header(line);
+    while (start <= header.size()) {
+      const size_t comma = std::min(header.find(',', start), header.size());
+      const std::string name = header.substr(start, comma - start);
+      if (name == "indoor") indoor_column = column;
+      if (name == "face") face_column = column;
+      ++column;
+      start = comma + 1;
     }
   }
-  // Samples on a barycentric grid fine enough that no point of a face is farther than `spacing`
-  // from one of its samples.
-  std::vector<Eigen::Vector3f> samples;
-  std::vector<uint32_t> sample_face;
-  for (size_t f = 0; f < mesh.NumFaces(); ++f) {
-    const Eigen::Vector3i& t = mesh.triangles[f];
-    const Eigen::Vector3f a = mesh.vertices[t[0]], b = mesh.vertices[t[1]], c = mesh.vertices[t[2]];
-    const double longest = std::max({(b - a).norm(), (c - b).norm(), (a - c).norm()});
-    const int n = std::max(1, static_cast<int>(std::ceil(longest / spacing)));
-    for (int i = 0; i <= n; ++i) {
-      for (int j = 0; i + j <= n; ++j) {
-        const float u = static_cast<float>(i) / n, v = static_cast<float>(j) / n;
-        samples.push_back(a + u * (b - a) + v * (c - a));
-        sample_face.push_back(static_cast<uint32_t>(f));
-      }
+  if (indoor_column < 0 || face_column < 0) reader.Fail("expected columns face and indoor");
+  while (reader.NextLine(&line)) {
+    if (line.empty()) continue;
+    std::vector<std::string_view> fields;
+    size_t start = 0;
+    while (start <= line.size()) {
+      const size_t comma = std::min(line.find(',', start), line.size());
+      fields.push_back(line.substr(start, comma - start));
+      start = comma + 1;
     }
+    int64_t face = 0, flag = 0;
+    if (static_cast<int>(fields.size()) <= std::max(indoor_column, face_column) ||
+        !geom::ParseNumber(fields[face_column], &face) ||
+        !geom::ParseNumber(fields[indoor_column], &flag) || (flag != 0 && flag != 1)) {
+      reader.Fail("expected a face index and an indoor flag 0 or 1");
+    }
+    if (face < 0 || face >= static_cast<int64_t>(num_faces)) {
+      reader.Fail(fmt::format("face {} is not in the mesh ({} faces)", face, num_faces));
+    }
+    face_indoor[face] = static_cast<uint8_t>(flag);
+    seen[face] = 1;
   }
-  std::vector<uint8_t> labels(points.size(), 0);
-  if (samples.empty()) return labels;
-  const geom::KdTree tree(samples);
-  for (size_t i = 0; i < points.size(); ++i) {
-    geom::Neighbor n;
-    tree.Nearest(points[i], &n);
-    labels[i] = face_indoor[sample_face[n.index]];
+  if (std::find(seen.begin(), seen.end(), 0) != seen.end()) {
+    throw Error(faces_path.string(), "", "does not label every face of the mesh");
   }
-  return labels;
+  return face_indoor;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -742,10 +723,10 @@ json PoseErrorsToJson(const PoseErrors& e) {
 }
 
 // Tanks and Temples colours: within τ a ramp from dark blue (0) over green to yellow (τ), beyond τ
-// red, unmeasured (nothing on the other side) grey.
+// red.
 geom::Rgb8 ErrorColor(float distance, double tau) {
-  if (!std::isfinite(distance)) return {128, 128, 128};
-  if (distance >= tau) return {220, 30, 30};
+  // +inf: nothing within 4 τ, so beyond τ too.
+  if (!(distance < tau)) return {220, 30, 30};
   const double t = distance / tau;
   const double r = t < 0.5 ? 0.0 : (t - 0.5) * 2.0 * 250.0;
   const double g = t < 0.5 ? 60.0 + t * 2.0 * 140.0 : 200.0 + (t - 0.5) * 2.0 * 30.0;
@@ -763,18 +744,68 @@ void WriteErrorPly(const fs::path& path, const std::vector<Eigen::Vector3f>& poi
   distance.values.resize(points.size());
   for (size_t i = 0; i < points.size(); ++i) {
     cloud.rgb[i] = ErrorColor(distances[i], tau);
-    // -1: nothing on the other side to measure against.
+    // -1: nothing on the other side within the largest threshold of the curves (4 τ).
     distance.values[i] = std::isfinite(distances[i]) ? distances[i] : -1.0f;
   }
   geom::PlyWriteOptions options;
   options.comments = {comment,
-                      fmt::format("scanmerge eval: tau {} m; distance -1 = unmeasured", tau)};
+                      fmt::format("scanmerge eval: tau {} m; distance -1 = not within 4 tau", tau)};
   geom::WritePly(path.string(), cloud, {distance}, options);
+}
+
+// The first point of each cube of size `cell`, with its distance: the clouds at τ/2 are GBs.
+void ThinToCubes(double cell, std::vector<Eigen::Vector3f>* points, std::vector<float>* distances) {
+  struct Cube {
+    int64_t x, y, z;
+    bool operator==(const Cube&) const = default;
+  };
+  struct CubeHash {
+    size_t operator()(const Cube& c) const {
+      return static_cast<size_t>(c.x * 73856093LL ^ c.y * 19349663LL ^ c.z * 83492791LL);
+    }
+  };
+  std::unordered_set<Cube, CubeHash> taken;
+  size_t kept = 0;
+  for (size_t i = 0; i < points->size(); ++i) {
+    const Eigen::Vector3f& p = (*points)[i];
+    const Cube cube{static_cast<int64_t>(std::floor(p.x() / cell)),
+                    static_cast<int64_t>(std::floor(p.y() / cell)),
+                    static_cast<int64_t>(std::floor(p.z() / cell))};
+    if (!taken.insert(cube).second) continue;
+    (*points)[kept] = p;
+    (*distances)[kept] = (*distances)[i];
+    ++kept;
+  }
+  points->resize(kept);
+  distances->resize(kept);
 }
 
 std::string Mm(double metres) { return fmt::format("{:.2f} mm", metres * 1000.0); }
 
 std::string Pct(double share) { return fmt::format("{:.2f}", share * 100.0); }
+
+// The paper's τ (Sec. IV, after Tanks and Temples).
+constexpr double kPaperTau = 0.01;
+// precision_fine.ply and recall_fine.ply show one voxel per cube of about this size (metres): all
+// of them would be GBs on the `small` world.
+constexpr double kRecallPlyCell = 0.05;
+
+// The paper's τ where its voxels (τ/2) hold at least 2 x 2 samples of the surface, so that the
+// ground truth has no holes; else 4 x the spacing, which keeps that ratio.
+bool PaperTauFits(const EvalTruth& truth) {
+  return truth.gt_sampling && 2 * truth.gt_sampling->spacing <= kPaperTau / 2 * (1 + 1e-9);
+}
+
+double DefaultTau(const EvalTruth& truth) {
+  if (!truth.gt_sampling) return 0.05;
+  return PaperTauFits(truth) ? kPaperTau : 4 * truth.gt_sampling->spacing;
+}
+
+std::string TauRule(const EvalTruth& truth) {
+  if (!truth.gt_sampling) return "default 5 cm";
+  return PaperTauFits(truth) ? "the paper's 1 cm (tau/2 >= 2 x gt_spacing)"
+                             : "4 x gt_spacing (the paper's 1 cm needs gt_spacing <= 2.5 mm)";
+}
 
 // The scans of each t_c of the plan and whether they are all in the workspace.
 struct PlannedSet {
@@ -1105,8 +1136,7 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
   spec.output = "eval";
   return RunStage(workspace, spec, force, [&](const fs::path& staging) {
     const EvalTruth truth = LoadEvalTruth(workspace);
-    const double tau =
-        options.tau > 0.0 ? options.tau : (truth.gt_spacing ? 2.0 * *truth.gt_spacing : 0.05);
+    const double tau = options.tau > 0.0 ? options.tau : DefaultTau(truth);
     const geom::Reconstruction sparse = geom::ReadColmapModel(workspace.sparse().string());
     const geom::Reconstruction fine_model =
         geom::ReadColmapModel((workspace.merged() / "sparse").string());
@@ -1159,7 +1189,7 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
     }
     const double reference_radius = options.reference_radius > 0.0
                                         ? options.reference_radius
-                                        : (truth.gt_spacing ? 2.0 * *truth.gt_spacing : 0.1);
+                                        : truth.reference_radius.value_or(0.1);
     const PairVisibility visibility =
         ComputePairVisibility(truth, points_in_scan, reference_radius);
     json merging = json::object();
@@ -1227,9 +1257,7 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
     }
     report["planning"] = planning;
 
-    if (!truth.gt_dense.empty()) {
-      const std::vector<Eigen::Vector3f> gt = geom::ReadPlyPoints(truth.gt_dense.string()).xyz;
-      if (gt.empty()) throw Error(truth.gt_dense.string(), "", "empty ground-truth cloud");
+    if (truth.gt_sampling && !truth.mesh.empty()) {
       std::map<std::string, geom::Sim3> world_from_scan;
       for (const auto& [name, sim] : fine_scans) {
         world_from_scan[name] = fine_poses.world_from_sfm * sim;
@@ -1290,45 +1318,80 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
                       {},
                       {}});
       }
-      CloudDistancesOptions distance_options;
-      distance_options.voxel_size = tau / 2;
-      distance_options.threads = render::ResolveThreads(options.threads);
-      const std::vector<double> taus = CurveThresholds(4 * tau, options.curve_points);
+      // Every measured method's cloud, downsampled one at a time (the raw "ours" clouds hold
+      // every laser point), then scored together in one sweep over the streamed ground truth.
+      const double voxel_size = tau / 2;
       const std::vector<Eigen::Vector3f> image_cloud =
           GroundSfmPoints(sparse, truth, image_poses.world_from_sfm);
-      std::optional<std::vector<uint8_t>> indoor, outdoor;
-      size_t gt_points = 0;
-      geom::Progress progress("eval: completeness", cm.size());
-      for (CompletenessMethod& m : cm) {
-        if (!m.measured) {
-          progress.Add();
-          continue;
+      // Methods with the same scans (t_c = 1/8 often is every scan present) share one cloud.
+      std::vector<std::vector<Eigen::Vector3f>> clouds;
+      std::vector<size_t> cloud_of(cm.size(), 0);
+      std::map<std::pair<bool, std::vector<std::string>>, size_t> cloud_index;
+      for (size_t i = 0; i < cm.size(); ++i) {
+        if (!cm[i].measured) continue;
+        const bool image_only = cm[i].key == "image_only";
+        std::vector<std::string> scans = cm[i].scans;
+        std::sort(scans.begin(), scans.end());
+        const auto [it, inserted] =
+            cloud_index.emplace(std::pair{image_only, scans}, clouds.size());
+        cloud_of[i] = it->second;
+        if (inserted) {
+          clouds.push_back(
+              VoxelDownsample(image_only ? image_cloud : ours(cm[i].scans), voxel_size));
         }
-        const CloudDistances d = ComputeCloudDistances(
-            m.key == "image_only" ? image_cloud : ours(m.scans), gt, distance_options);
-        gt_points = d.ground_truth.size();
-        if (!indoor && !truth.mesh.empty()) {
-          // The downsampled ground truth is the same for every method: label it once.
-          indoor = LabelIndoor(d.ground_truth, truth.mesh, truth.faces, tau / 2);
-          outdoor = *indoor;
-          for (uint8_t& flag : *outdoor) flag = !flag;
-        }
-        m.all = ScoreAt(d, tau);
-        if (indoor) {
-          m.indoor = ScoreAt(d, tau, &*indoor);
-          m.outdoor = ScoreAt(d, tau, &*outdoor);
-        }
-        m.curve = ScoreCurve(d, taus);
-        if (m.key == "ours_present") {
-          const std::string comment = "scanmerge eval: the fine merge (SfM points + laser points)";
-          WriteErrorPly(staging / "precision_fine.ply", d.reconstruction, d.reconstruction_to_gt,
-                        tau, comment + ", reconstruction -> ground truth");
-          WriteErrorPly(staging / "recall_fine.ply", d.ground_truth, d.gt_to_reconstruction, tau,
-                        comment + ", ground truth -> reconstruction");
-        }
-        progress.Add();
       }
-      progress.Finish();
+      int present_cloud = -1;
+      for (size_t i = 0; i < cm.size(); ++i) {
+        if (cm[i].key == "ours_present") present_cloud = static_cast<int>(cloud_of[i]);
+      }
+      const geom::Mesh mesh = geom::ReadPlyMesh(truth.mesh.string());
+      const std::vector<uint8_t> indoor = ReadFaceIndoor(truth.faces, mesh.NumFaces());
+      const geom::SurfaceSampler sampler(mesh, *truth.gt_sampling);
+      CompletenessOptions completeness_options;
+      completeness_options.voxel_size = voxel_size;
+      // τ first, then the curve's thresholds: the largest (4 τ) bounds the exact distances.
+      const std::vector<double> taus = CurveThresholds(4 * tau, options.curve_points);
+      completeness_options.thresholds = taus;
+      completeness_options.thresholds.push_back(tau);
+      std::sort(completeness_options.thresholds.begin(), completeness_options.thresholds.end());
+      const size_t tau_index = std::find(completeness_options.thresholds.begin(),
+                                         completeness_options.thresholds.end(), tau) -
+                               completeness_options.thresholds.begin();
+      completeness_options.preview_factor =
+          std::max(1, static_cast<int>(std::lround(kRecallPlyCell / voxel_size)));
+      completeness_options.preview_method = std::max(0, present_cloud);
+      completeness_options.threads = render::ResolveThreads(options.threads);
+      const Completeness scores =
+          ComputeCompleteness(clouds, sampler, indoor, completeness_options);
+      const size_t gt_points = scores.num_ground_truth[0] + scores.num_ground_truth[1];
+      for (size_t i = 0; i < cm.size(); ++i) {
+        CompletenessMethod& m = cm[i];
+        if (!m.measured) continue;
+        const size_t c = cloud_of[i];
+        m.all = ScoreAt(scores, c, tau_index);
+        m.outdoor = ScoreAt(scores, c, tau_index, 0);
+        m.indoor = ScoreAt(scores, c, tau_index, 1);
+        for (double t : taus) {
+          const size_t k = std::find(completeness_options.thresholds.begin(),
+                                     completeness_options.thresholds.end(), t) -
+                           completeness_options.thresholds.begin();
+          m.curve.push_back(ScoreAt(scores, c, k));
+        }
+      }
+      if (present_cloud >= 0) {
+        const std::string comment = "scanmerge eval: the fine merge (SfM points + laser points)";
+        std::vector<Eigen::Vector3f> points = clouds[present_cloud];
+        std::vector<float> distances = scores.methods[present_cloud].reconstruction_to_gt;
+        ThinToCubes(kRecallPlyCell, &points, &distances);
+        WriteErrorPly(staging / "precision_fine.ply", points, distances, tau,
+                      comment + fmt::format(", reconstruction -> ground truth (one voxel per "
+                                            "{:.3g} m cube)",
+                                            kRecallPlyCell));
+        WriteErrorPly(staging / "recall_fine.ply", scores.preview, scores.preview_distance, tau,
+                      comment + fmt::format(", ground truth -> reconstruction (one ground-truth "
+                                            "voxel per {:.3g} m cube)",
+                                            completeness_options.preview_factor * voxel_size));
+      }
       json list = json::array();
       for (const CompletenessMethod& m : cm) {
         int num_scans = static_cast<int>(m.scans.size());
@@ -1340,10 +1403,8 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
                       {"note", m.note}, {"scans", m.scans}, {"num_scans", num_scans}};
         if (m.measured) {
           entry["all"] = PrToJson(m.all);
-          if (indoor) {
-            entry["indoor"] = PrToJson(m.indoor);
-            entry["outdoor"] = PrToJson(m.outdoor);
-          }
+          entry["indoor"] = PrToJson(m.indoor);
+          entry["outdoor"] = PrToJson(m.outdoor);
           json curve = json::array();
           for (const PrecisionRecall& s : m.curve) curve.push_back(PrToJson(s));
           entry["curve"] = curve;
@@ -1352,11 +1413,12 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
       }
       report["completeness"] = {
           {"tau", tau},
-          {"tau_rule", options.tau > 0.0  ? "given"
-                       : truth.gt_spacing ? "twice the ground truth's sample spacing"
-                                          : "default 5 cm"},
-          {"voxel_size", tau / 2},
+          {"tau_rule", options.tau > 0.0 ? "given" : TauRule(truth)},
+          {"voxel_size", voxel_size},
+          {"gt_spacing", truth.gt_sampling->spacing},
+          {"gt_samples", sampler.NumSamples()},
           {"gt_points", gt_points},
+          {"recall_ply_cell", completeness_options.preview_factor * voxel_size},
           {"methods", list}};
       WriteCurvePlot(staging / "precision.png", cm, 4 * tau, true);
       WriteCurvePlot(staging / "recall.png", cm, 4 * tau, false);

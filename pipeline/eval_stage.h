@@ -11,12 +11,14 @@
 //   of the image-only result (the SfM points without the aerial ones) and of ours (those plus the
 //   laser points), with the scans planned at t_c = 1/16, 1/8, 1/4 where they are in the workspace.
 //   Both are brought into the world frame by the best similarity of their camera centres to the
-//   true ones, as Tanks and Temples aligns a reconstruction by its trajectory.
+//   true ones, as Tanks and Temples aligns a reconstruction by its trajectory. The ground truth is
+//   the true mesh sampled at truth/world.json's gt_spacing, streamed (geom::SurfaceSampler), never
+//   stored.
 // - Pose errors of cameras (after that similarity) and of scans against truth.
 //
 // Outputs (eval/, through RunStage): report.json (keys in docs/eval_report.md), report.md (the
 // tables in the paper's layout), precision.png and recall.png (curves over τ), precision_fine.ply
-// and recall_fine.ply (Tanks-and-Temples-style error colours).
+// and recall_fine.ply (Tanks-and-Temples-style error colours; one voxel per 5 cm cube).
 #pragma once
 
 #include <cstdint>
@@ -33,6 +35,7 @@
 #include "geom/point_cloud.h"
 #include "geom/reconstruction.h"
 #include "geom/rigid3.h"
+#include "geom/surface_sampler.h"
 #include "pipeline/completeness.h"
 #include "pipeline/merge_stage.h"
 #include "pipeline/stage.h"
@@ -60,11 +63,13 @@ struct EvalTruth {
   std::vector<ReferencePair> reference_pairs;           // truth/reference_pairs.json
   std::map<std::string, geom::Rigid3> world_from_scan;  // truth/scans.json (may be empty)
   std::map<std::string, TrueCamera> cameras;            // truth/cameras.json, by image name
-  std::optional<double> sfm_scale;   // truth/sfm_error.json: SfM units per metre, without drift
-  std::optional<double> gt_spacing;  // truth/world.json: the dense cloud's sample spacing (m)
-  std::filesystem::path gt_dense;    // truth/gt_dense.ply; empty when absent
-  std::filesystem::path mesh;        // truth/mesh.ply and truth/faces.csv (indoor labels); empty
-  std::filesystem::path faces;       //   when either is absent
+  std::optional<double> sfm_scale;  // truth/sfm_error.json: SfM units per metre, without drift
+  // truth/world.json: how the dense ground truth is drawn from truth/mesh.ply (gt_spacing,
+  // gt_seed, gt_patch_size); absent without world.json.
+  std::optional<geom::SurfaceSamplerOptions> gt_sampling;
+  std::optional<double> reference_radius;  // truth/world.json, when given
+  std::filesystem::path mesh;              // truth/mesh.ply and truth/faces.csv (indoor labels);
+  std::filesystem::path faces;             //   empty when either is absent
 };
 
 // Reads truth/. Throws scanmerge::Error naming the file and key when truth/ or
@@ -147,11 +152,9 @@ std::vector<Eigen::Vector3f> GroundSfmPoints(const geom::Reconstruction& model,
                                              const EvalTruth& truth,
                                              const geom::Sim3& world_from_sfm);
 
-// One flag per point: indoor by the label (truth/faces.csv) of the nearest sample of the true mesh
-// (every face sampled at `spacing` or finer). Throws scanmerge::Error for malformed files.
-std::vector<uint8_t> LabelIndoor(std::span<const Eigen::Vector3f> points,
-                                 const std::filesystem::path& mesh_path,
-                                 const std::filesystem::path& faces_path, double spacing);
+// One flag per face of a mesh of `num_faces` faces: its indoor label in truth/faces.csv. Throws
+// scanmerge::Error for a malformed file or one that misses a face or names one beyond num_faces.
+std::vector<uint8_t> ReadFaceIndoor(const std::filesystem::path& faces_path, size_t num_faces);
 
 // ---------------------------------------------------------------------------------------------
 // Plots.
@@ -181,11 +184,12 @@ render::Image<geom::Rgb8> DrawLinePlot(const LinePlot& plot);
 // The stage.
 
 struct EvalOptions {
-  // Completeness threshold in metres; 0: twice the ground truth's sample spacing (a perfect
-  // surface point then lies well within τ of a GT sample), 5 cm without one.
+  // Completeness threshold in metres; 0: the paper's 1 cm where the ground truth is dense enough
+  // for its voxels (τ/2 >= 2 x gt_spacing, so no voxel of the surface is left empty), else 4 x
+  // gt_spacing; 5 cm without a ground truth.
   double tau = 0.0;
-  // A scan saw a reference point when a laser point lies this close to it (metres); 0: twice the
-  // ground truth's sample spacing, 10 cm without one.
+  // A scan saw a reference point when a laser point lies this close to it (metres); 0: truth/
+  // world.json's reference_radius (about twice the scanner's point spacing), 10 cm without one.
   double reference_radius = 0.0;
   int curve_points = 40;                                 // thresholds over (0, 4 τ] for the curves
   bool baselines = true;                                 // the two ICP baselines (ComputeBaseline)

@@ -18,6 +18,7 @@
 #include "geom/ply.h"
 #include "geom/progress.h"
 #include "geom/ptx.h"
+#include "geom/surface_sampler.h"
 #include "render/image_io.h"
 #include "render/parallel.h"
 #include "render/ray_caster.h"
@@ -51,15 +52,16 @@ struct CaptureRecipe {
   int ground_width = 0, ground_height = 0, aerial_width = 0, aerial_height = 0;
   double aerial_altitude = 40, forward_overlap = 0.7, side_overlap = 0.6;
   int max_features = 2000;
-  double gt_spacing = 0.05, scanner_step_deg = 0.2;
+  double gt_spacing = 0.0025, gt_preview_spacing = 0.05, reference_radius = 0.06;
+  double scanner_step_deg = 0.2;
 };
 
 CaptureRecipe LoadCaptureRecipe(const fs::path& assets_dir, const std::string& scale) {
   const fs::path path = assets_dir / "scenes" / "capture.json";
   const json root = ReadJson(path);
+  CaptureRecipe r;
   try {
     const json& s = root.at("scales").at(scale);
-    CaptureRecipe r;
     r.ground_width = s.at("ground_image").at(0).get<int>();
     r.ground_height = s.at("ground_image").at(1).get<int>();
     r.aerial_width = s.at("aerial_image").at(0).get<int>();
@@ -69,11 +71,20 @@ CaptureRecipe LoadCaptureRecipe(const fs::path& assets_dir, const std::string& s
     r.side_overlap = s.at("aerial_side_overlap").get<double>();
     r.max_features = s.at("max_features").get<int>();
     r.gt_spacing = s.at("gt_spacing").get<double>();
+    r.gt_preview_spacing = s.at("gt_preview_spacing").get<double>();
+    r.reference_radius = s.at("reference_radius").get<double>();
     r.scanner_step_deg = s.at("scanner_step_deg").get<double>();
-    return r;
   } catch (const json::exception& e) {
     throw Error(path.string(), "scale \"" + scale + "\"", e.what());
   }
+  for (const auto& [key, value] : {std::pair{"gt_spacing", r.gt_spacing},
+                                   std::pair{"gt_preview_spacing", r.gt_preview_spacing},
+                                   std::pair{"reference_radius", r.reference_radius}}) {
+    if (!(value > 0.0) || !std::isfinite(value)) {
+      throw Error(path.string(), "scales." + scale + "." + key, "expected a number > 0");
+    }
+  }
+  return r;
 }
 
 // Ground stations on the paper's grid over each walkable region, cell centres inside the region.
@@ -134,35 +145,33 @@ std::vector<size_t> FarthestPoints(const std::vector<Eigen::Vector3d>& points, i
   return chosen;
 }
 
-// Area-uniform samples of the true surface, about one per spacing^2, coloured by albedo.
-geom::PointCloud SampleSurface(const Scene& scene, double spacing, uint64_t seed) {
+// The options of the dense ground truth of a world: eval draws the same samples from truth/mesh.ply
+// and truth/world.json.
+geom::SurfaceSamplerOptions GroundTruthSampling(double spacing, uint64_t world_seed) {
+  geom::SurfaceSamplerOptions options;
+  options.spacing = spacing;
+  options.seed = world_seed + 29;
+  return options;
+}
+
+// Area-uniform samples of the true surface at `spacing`, coloured by albedo.
+geom::PointCloud SampleSurface(const Scene& scene, double spacing, uint64_t world_seed) {
+  const geom::SurfaceSampler sampler(scene.mesh, GroundTruthSampling(spacing, world_seed));
   geom::PointCloud cloud;
+  cloud.xyz.reserve(sampler.NumSamples());
+  cloud.rgb.reserve(sampler.NumSamples());
   const geom::Mesh& mesh = scene.mesh;
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> u01(0.0, 1.0);
-  for (size_t f = 0; f < mesh.NumFaces(); ++f) {
-    const double expected = mesh.FaceArea(f) / (spacing * spacing);
-    int count = static_cast<int>(std::floor(expected));
-    if (u01(rng) < expected - count) ++count;
-    const Eigen::Vector3i& t = mesh.triangles[f];
-    const Material& material = scene.materials[mesh.material_ids[f]];
-    for (int k = 0; k < count; ++k) {
-      double a = u01(rng), b = u01(rng);
-      if (a + b > 1) {
-        a = 1 - a;
-        b = 1 - b;
-      }
-      const Eigen::Vector3f p =
-          ((1 - a - b) * mesh.vertices[t[0]].cast<double>() +
-           a * mesh.vertices[t[1]].cast<double>() + b * mesh.vertices[t[2]].cast<double>())
-              .cast<float>();
-      const Eigen::Vector2f uv = static_cast<float>(1 - a - b) * mesh.uvs[t[0]] +
-                                 static_cast<float>(a) * mesh.uvs[t[1]] +
-                                 static_cast<float>(b) * mesh.uvs[t[2]];
-      cloud.xyz.push_back(p);
+  sampler.StreamAll(1 << 20, render::ResolveThreads(0), [&](const geom::SurfaceSamples& chunk) {
+    for (size_t k = 0; k < chunk.size(); ++k) {
+      const Eigen::Vector3i& t = mesh.triangles[chunk.face[k]];
+      const Material& material = scene.materials[mesh.material_ids[chunk.face[k]]];
+      const float u = chunk.barycentric[k].x(), v = chunk.barycentric[k].y();
+      const Eigen::Vector2f uv =
+          (1 - u - v) * mesh.uvs[t[0]] + u * mesh.uvs[t[1]] + v * mesh.uvs[t[2]];
+      cloud.xyz.push_back(chunk.xyz[k]);
       cloud.rgb.push_back(ViewRenderer::ToSrgb8(Evaluate(material, uv)));
     }
-  }
+  });
   return cloud;
 }
 
@@ -191,6 +200,8 @@ World BuildWorld(const WorldOptions& options) {
   world.scene = GenerateTemple(recipe, options.seed);
   const CaptureRecipe capture = LoadCaptureRecipe(options.assets_dir, options.scale);
   world.gt_spacing = capture.gt_spacing;
+  world.gt_preview_spacing = capture.gt_preview_spacing;
+  world.reference_radius = capture.reference_radius;
   world.scanner_step_deg = capture.scanner_step_deg;
   world.max_features = capture.max_features;
 
@@ -341,36 +352,50 @@ WorldSummary SimulateWorkspace(const WorldOptions& options, const fs::path& work
     WriteText(truth / "reference_pairs.json", pairs.dump(1) + "\n");
   }
   {
-    const geom::PointCloud gt = SampleSurface(scene, world.gt_spacing, options.seed + 29);
-    summary.num_gt_points = gt.size();
+    // The dense ground truth is only counted here: eval streams it from the mesh.
+    summary.num_gt_points =
+        geom::SurfaceSampler(scene.mesh, GroundTruthSampling(world.gt_spacing, options.seed))
+            .NumSamples();
+    const geom::PointCloud preview = SampleSurface(scene, world.gt_preview_spacing, options.seed);
+    summary.num_gt_preview_points = preview.size();
     geom::PlyWriteOptions ply;
     ply.comments.push_back(
-        fmt::format("scanmerge ground truth: true surface sampled at {} m", world.gt_spacing));
-    geom::WritePly((truth / "gt_dense.ply").string(), gt, {}, ply);
+        fmt::format("scanmerge ground truth preview: the true surface sampled at {} m (eval "
+                    "samples it at {} m)",
+                    world.gt_preview_spacing, world.gt_spacing));
+    geom::WritePly((truth / "gt_preview.ply").string(), preview, {}, ply);
   }
   const SfmSummary& s = summary.sfm;
-  const json world_json = {{"format", "scanmerge-world-1"},
-                           {"scene", options.scene},
-                           {"scale", options.scale},
-                           {"seed", options.seed},
-                           {"max_stations", options.max_stations},
-                           {"aerial", options.aerial},
-                           {"triangles", summary.num_triangles},
-                           {"ground_stations", summary.num_ground_stations},
-                           {"indoor_stations", summary.num_indoor_stations},
-                           {"images", summary.num_images},
-                           {"gt_spacing", world.gt_spacing},
-                           {"gt_points", summary.num_gt_points},
-                           {"sfm",
-                            {{"features", s.num_features},
-                             {"pairs", s.num_pairs},
-                             {"matches", s.num_matches},
-                             {"verified", s.num_verified},
-                             {"wrong_verified", s.num_wrong_verified},
-                             {"points", s.num_points},
-                             {"observations", s.num_observations},
-                             {"mean_track_length", s.mean_track_length},
-                             {"noise_estimate_px", s.noise_estimate}}}};
+  const json world_json = {
+      {"format", "scanmerge-world-1"},
+      {"scene", options.scene},
+      {"scale", options.scale},
+      {"seed", options.seed},
+      {"max_stations", options.max_stations},
+      {"aerial", options.aerial},
+      {"triangles", summary.num_triangles},
+      {"ground_stations", summary.num_ground_stations},
+      {"indoor_stations", summary.num_indoor_stations},
+      {"images", summary.num_images},
+      {"gt_spacing", world.gt_spacing},
+      {"gt_seed", GroundTruthSampling(world.gt_spacing, options.seed).seed},
+      {"gt_patch_size", GroundTruthSampling(world.gt_spacing, options.seed).patch_size},
+      {"gt_points", summary.num_gt_points},
+      {"gt_preview",
+       {{"file", "gt_preview.ply"},
+        {"spacing", world.gt_preview_spacing},
+        {"points", summary.num_gt_preview_points}}},
+      {"reference_radius", world.reference_radius},
+      {"sfm",
+       {{"features", s.num_features},
+        {"pairs", s.num_pairs},
+        {"matches", s.num_matches},
+        {"verified", s.num_verified},
+        {"wrong_verified", s.num_wrong_verified},
+        {"points", s.num_points},
+        {"observations", s.num_observations},
+        {"mean_track_length", s.mean_track_length},
+        {"noise_estimate_px", s.noise_estimate}}}};
   WriteText(truth / "world.json", world_json.dump(2) + "\n");
 
   for (const char* folder : {"images", "sparse", "truth"})

@@ -1,8 +1,9 @@
 // `scanmerge sim`: a whole synthetic workspace from the procedural temple. It writes what the field
 // would give (images/, sparse/ as a COLMAP model) and, beside it, truth/: the true mesh and labels,
 // true camera poses, ground stations, the SfM error model, the true surface point of every SfM
-// point, 40 reference pairs, and a dense ground-truth cloud. `scanmerge scan` then simulates laser
-// scans at chosen stations.
+// point, 40 reference pairs, how to draw the dense ground-truth cloud from the true mesh (spacing,
+// seed: too many points to store, eval streams them) and a coarse preview of it. `scanmerge scan`
+// then simulates laser scans at chosen stations.
 #pragma once
 
 #include <cstdint>
@@ -36,7 +37,8 @@ struct WorldSummary {
   int num_indoor_stations = 0;
   int num_images = 0;
   size_t num_triangles = 0;
-  size_t num_gt_points = 0;
+  size_t num_gt_points = 0;          // of the dense ground truth (streamed, never stored)
+  size_t num_gt_preview_points = 0;  // of truth/gt_preview.ply
   SfmSummary sfm;
 };
 
@@ -45,7 +47,9 @@ struct World {
   Scene scene;
   std::vector<GroundStation> stations;
   std::vector<CapturedView> views;
-  double gt_spacing = 0.05;
+  double gt_spacing = 0.0025;        // the dense ground truth (geom::SurfaceSampler)
+  double gt_preview_spacing = 0.05;  // truth/gt_preview.ply
+  double reference_radius = 0.06;    // eval: a laser point this close saw a reference point
   double scanner_step_deg = 0.2;
   int max_features = 2000;
 };

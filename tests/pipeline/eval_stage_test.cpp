@@ -8,7 +8,10 @@
 
 #include "geom/colmap_io.h"
 #include "geom/error.h"
+#include "geom/kdtree.h"
 #include "geom/ply.h"
+#include "geom/surface_sampler.h"
+#include "pipeline/completeness.h"
 #include "pipeline/correspondences.h"
 #include "pipeline/json_io.h"
 #include "render/image_io.h"
@@ -22,12 +25,12 @@ using nlohmann::json;
 using testing::ScopedTempDir;
 using testing::WriteText;
 
-// A hand-made workspace with known answers. The true world holds a 4 m x 4 m ground plane sampled
-// every 5 cm (the dense ground truth), split at x = 2 m into an outdoor half and an indoor half
-// (truth/mesh.ply + faces.csv). The SfM frame is sfm_from_world = {s = 2, 0.5 rad about z, t}.
-// Scan A (outdoor) sees the whole outdoor half; scan B (indoor) the quarter y < 1 m of the indoor
-// half. Four reference points lie on the plane at grid points, two near each scan, and one aerial
-// point (seen by the aerial image only) floats 30 m up.
+// A hand-made workspace with known answers. The true world holds a 4 m x 4 m ground plane
+// (truth/mesh.ply, sampled at 1 cm for the dense ground truth: truth/world.json), split at x = 2 m
+// into an outdoor half and an indoor half (faces.csv). The SfM frame is sfm_from_world =
+// {s = 2, 0.5 rad about z, t}. Scan A (outdoor) sees the whole outdoor half; scan B (indoor) the
+// quarter y < 1 m of the indoor half. Four reference points lie on the plane at grid points, two
+// near each scan, and one aerial point (seen by the aerial image only) floats 30 m up.
 //
 // Fine (merged/): both scans exact, reference point 1 lifted 0.4 SfM units = 0.2 m off the plane.
 // Coarse (coarse/): scan A's translation off by 0.6 SfM units = 0.3 m, scan B exact, the model
@@ -89,21 +92,74 @@ class EvalStageTest : public ::testing::Test {
                          {"cam_from_world", RigidToJson(TrueCamera(i))}});
     }
     WriteJsonFile(truth / "cameras.json", cameras);
-    geom::PointCloud gt;
-    for (int j = 0; j < kGrid; ++j) {
-      for (int i = 0; i < kGrid; ++i) gt.xyz.push_back(GridPoint(i, j).cast<float>());
-    }
-    geom::WritePly((truth / "gt_dense.ply").string(), gt);
-    geom::Mesh mesh;
-    mesh.vertices = {{0, 0, 0}, {2, 0, 0}, {2, 4, 0}, {0, 4, 0}, {4, 0, 0}, {4, 4, 0}};
-    mesh.triangles = {{0, 1, 2}, {0, 2, 3}, {1, 4, 5}, {1, 5, 2}};
-    geom::WritePly((truth / "mesh.ply").string(), mesh);
+    WriteJsonFile(truth / "world.json", {{"gt_spacing", Sampling().spacing},
+                                         {"gt_seed", Sampling().seed},
+                                         {"gt_patch_size", Sampling().patch_size},
+                                         {"reference_radius", 0.06}});
+    geom::WritePly((truth / "mesh.ply").string(), Plane());
     WriteText((truth / "faces.csv").string(),
               "face,material,low_texture,complex,indoor,area\n0,stone,0,0,0,4\n1,stone,0,0,0,4\n"
               "2,wood,1,1,1,4\n3,wood,1,1,1,4\n");
   }
 
   static std::string ImageName(size_t i) { return "img" + std::to_string(i) + ".png"; }
+
+  static geom::Mesh Plane() {
+    geom::Mesh mesh;
+    mesh.vertices = {{0, 0, 0}, {2, 0, 0}, {2, 4, 0}, {0, 4, 0}, {4, 0, 0}, {4, 4, 0}};
+    mesh.triangles = {{0, 1, 2}, {0, 2, 3}, {1, 4, 5}, {1, 5, 2}};
+    return mesh;
+  }
+
+  static geom::SurfaceSamplerOptions Sampling() {
+    geom::SurfaceSamplerOptions options;
+    options.spacing = 0.01;
+    options.seed = 5;
+    options.patch_size = 0.5;
+    return options;
+  }
+
+  // The reference answer, the whole dense ground truth in memory: its voxels at τ/2 = 2 cm.
+  static std::vector<Eigen::Vector3f> GroundTruthVoxels() {
+    const geom::Mesh mesh = Plane();
+    const geom::SurfaceSampler sampler(mesh, Sampling());
+    std::vector<Eigen::Vector3f> samples;
+    sampler.StreamAll(100000, 1, [&](const geom::SurfaceSamples& chunk) {
+      samples.insert(samples.end(), chunk.xyz.begin(), chunk.xyz.end());
+    });
+    return VoxelDownsample(samples, 0.02);
+  }
+
+  // The share of the ground-truth voxels (all, x < 2 or x >= 2) within τ = 4 cm of `points`, and
+  // how many there are.
+  enum class Half { kAll, kOutdoor, kIndoor };
+  static std::pair<double, size_t> Recall(const std::vector<Eigen::Vector3d>& points, Half half) {
+    std::vector<Eigen::Vector3f> cloud;
+    for (const Eigen::Vector3d& p : points) cloud.push_back(p.cast<float>());
+    const geom::KdTree tree(cloud);
+    size_t found = 0, total = 0;
+    for (const Eigen::Vector3f& v : GroundTruthVoxels()) {
+      if ((half == Half::kOutdoor && v.x() >= 2) || (half == Half::kIndoor && v.x() < 2)) continue;
+      ++total;
+      geom::Neighbor n;
+      found += tree.Nearest(v, &n) && std::sqrt(n.distance_squared) < 0.04f;
+    }
+    return {static_cast<double>(found) / total, total};
+  }
+
+  // The laser points of scan A (the outdoor half) and B (a quarter of the indoor half), in the
+  // world frame.
+  static std::vector<Eigen::Vector3d> LaserPoints(bool a, bool b) {
+    std::vector<Eigen::Vector3d> points;
+    for (int j = 0; j < kGrid; ++j) {
+      for (int i = 0; i < kGrid; ++i) {
+        if ((a && i < kGrid / 2) || (b && i >= kGrid / 2 && j < kGrid / 4)) {
+          points.push_back(GridPoint(i, j));
+        }
+      }
+    }
+    return points;
+  }
 
   inline static const std::vector<Eigen::Vector3d> kCentres = {
       {0.5, -2, 1.6}, {3.5, -2, 1.7}, {2, 6, 1.5}, {2, 2, 30}};
@@ -330,6 +386,7 @@ TEST_F(EvalStageTest, StageWritesTheReportWithKnownValues) {
   EXPECT_EQ(report, summary.report);
   EXPECT_NEAR(report["merging"]["fine"]["rms"].get<double>(), 0.1, 1e-9);
   EXPECT_EQ(report["merging"]["fine"]["num_unseen"].get<int>(), 0);
+  EXPECT_DOUBLE_EQ(report["reference_radius"].get<double>(), 0.06);  // truth/world.json's
   // Coarse: pairs 1 and 2 in scan A, 0.3 m off each: sqrt(2 * 0.09 / 4).
   EXPECT_NEAR(report["merging"]["coarse"]["rms"].get<double>(), std::sqrt(0.045), 1e-9);
   EXPECT_NEAR(report["fine_over_coarse"].get<double>(), 0.1 / std::sqrt(0.045), 1e-9);
@@ -345,25 +402,41 @@ TEST_F(EvalStageTest, StageWritesTheReportWithKnownValues) {
     ADD_FAILURE() << key;
     return methods[0];
   };
-  constexpr double kGt = kGrid * kGrid;
+  // The reference: the same ground truth held whole, and brute-force nearest points.
+  const json& completeness = report["completeness"];
+  EXPECT_DOUBLE_EQ(completeness["tau"].get<double>(), 0.04);
+  EXPECT_DOUBLE_EQ(completeness["gt_spacing"].get<double>(), 0.01);
+  EXPECT_EQ(completeness["gt_points"].get<size_t>(), GroundTruthVoxels().size());
+  EXPECT_NEAR(completeness["gt_samples"].get<double>(), 16 / 1e-4, 400);
+  // The SfM points: the reference points, point 1 lifted 0.2 m in the fine model.
+  std::vector<Eigen::Vector3d> references, fine_points;
+  for (const ReferencePair& p : references_) {
+    references.push_back(p.world);
+    fine_points.push_back(p.world + Eigen::Vector3d(0, 0, p.point3D_id == 1 ? 0.2 : 0.0));
+  }
   // Image based: the four reference points, exact; the aerial point is left out, or precision
   // would be 4/5.
   const json& image = method("image_only");
   EXPECT_DOUBLE_EQ(image["all"]["precision"].get<double>(), 1.0);
-  EXPECT_DOUBLE_EQ(image["all"]["recall"].get<double>(), 4 / kGt);
-  // Ours with both scans: A's half and B's quarter of the other half; the lifted point 1 is the
-  // one imprecise voxel.
+  EXPECT_DOUBLE_EQ(image["all"]["recall"].get<double>(), Recall(references, Half::kAll).first);
+  // Ours with both scans: A's half and B's quarter of the other half (the reference points lie
+  // on laser points); the lifted point 1 is the one imprecise voxel.
   const json& ours = method("ours_present");
-  EXPECT_DOUBLE_EQ(ours["all"]["recall"].get<double>(), (3200 + 800) / kGt);
+  const std::vector<Eigen::Vector3d> both = LaserPoints(true, true);
+  EXPECT_DOUBLE_EQ(ours["all"]["recall"].get<double>(), Recall(both, Half::kAll).first);
   EXPECT_DOUBLE_EQ(ours["all"]["precision"].get<double>(), 4000.0 / 4001.0);
   EXPECT_DOUBLE_EQ(ours["outdoor"]["recall"].get<double>(), 1.0);
-  EXPECT_DOUBLE_EQ(ours["indoor"]["recall"].get<double>(), 0.25);
-  EXPECT_EQ(ours["indoor"]["num_ground_truth"].get<int>(), 3200);
+  const auto [indoor_recall, indoor_voxels] = Recall(both, Half::kIndoor);
+  EXPECT_DOUBLE_EQ(ours["indoor"]["recall"].get<double>(), indoor_recall);
+  EXPECT_NEAR(indoor_recall, 0.25, 0.02);  // B's quarter and a 4 cm rim
+  EXPECT_EQ(ours["indoor"]["num_ground_truth"].get<size_t>(), indoor_voxels);
   // t_c = 1/16: scan B only (planned first), plus the SfM points: 800 + point 2.
   const json& tc16 = method("ours_tc_1/16");
   EXPECT_TRUE(tc16["measured"].get<bool>());
   EXPECT_EQ(tc16["scans"], json::array({"B"}));
-  EXPECT_DOUBLE_EQ(tc16["all"]["recall"].get<double>(), 801 / kGt);
+  std::vector<Eigen::Vector3d> b_and_fine = LaserPoints(false, true);
+  b_and_fine.insert(b_and_fine.end(), fine_points.begin(), fine_points.end());
+  EXPECT_DOUBLE_EQ(tc16["all"]["recall"].get<double>(), Recall(b_and_fine, Half::kAll).first);
   EXPECT_DOUBLE_EQ(tc16["all"]["precision"].get<double>(), 801.0 / 802.0);
   const json& tc8 = method("ours_tc_1/8");
   EXPECT_TRUE(tc8["measured"].get<bool>());
@@ -395,7 +468,8 @@ TEST_F(EvalStageTest, StageWritesTheReportWithKnownValues) {
   EXPECT_EQ(precision.scalars[0].name, "distance");
   int red = 0;
   for (size_t i = 0; i < precision.points.size(); ++i) {
-    const bool far = precision.scalars[0].values[i] >= 0.04f;
+    // -1: beyond 4 τ (the lifted point, 20 cm off).
+    const bool far = precision.scalars[0].values[i] < 0 || precision.scalars[0].values[i] >= 0.04f;
     red += far;
     EXPECT_EQ(precision.points.rgb[i][0] == 220 && precision.points.rgb[i][1] == 30, far);
   }
@@ -475,13 +549,55 @@ TEST_F(EvalStageTest, MissingMergeAndMalformedPlanAreErrors) {
 TEST_F(EvalStageTest, FacesCsvMustLabelEveryFace) {
   const fs::path faces = root_ / "truth" / "faces.csv";
   WriteText(faces.string(), "face,indoor\n0,0\n1,0\n2,1\n");
-  const std::vector<Eigen::Vector3f> points = {{1, 1, 0}, {3, 1, 0}};
-  EXPECT_THROW(LabelIndoor(points, root_ / "truth" / "mesh.ply", faces, 0.1), Error);
+  EXPECT_THROW(ReadFaceIndoor(faces, 4), Error);
   WriteText(faces.string(), "face,indoor\n0,0\n1,0\n2,1\n3,1\n");
-  const std::vector<uint8_t> labels = LabelIndoor(points, root_ / "truth" / "mesh.ply", faces, 0.1);
-  EXPECT_EQ(labels, (std::vector<uint8_t>{0, 1}));
+  EXPECT_EQ(ReadFaceIndoor(faces, 4), (std::vector<uint8_t>{0, 0, 1, 1}));
   WriteText(faces.string(), "face,indoor\n0,0\n1,0\n2,1\n9,1\n");
-  EXPECT_THROW(LabelIndoor(points, root_ / "truth" / "mesh.ply", faces, 0.1), Error);
+  EXPECT_THROW(ReadFaceIndoor(faces, 4), Error);
+  WriteText(faces.string(), "face,indoor\n0,0\n1,2\n2,1\n3,1\n");
+  EXPECT_THROW(ReadFaceIndoor(faces, 4), Error);
+}
+
+TEST_F(EvalStageTest, WorldJsonNamesTheMissingSamplingKey) {
+  const fs::path world = root_ / "truth" / "world.json";
+  WriteJsonFile(world, {{"gt_spacing", 0.01}, {"gt_patch_size", 0.5}});
+  try {
+    LoadEvalTruth(Workspace(root_));
+    FAIL() << "expected an Error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.file(), world.string());
+    EXPECT_NE(std::string(e.what()).find("gt_seed"), std::string::npos) << e.what();
+  }
+  WriteJsonFile(world, {{"gt_spacing", -1}, {"gt_seed", 1}, {"gt_patch_size", 0.5}});
+  EXPECT_THROW(LoadEvalTruth(Workspace(root_)), Error);
+  // Without world.json: no ground truth to stream, no completeness, τ 5 cm.
+  fs::remove(world);
+  EXPECT_FALSE(LoadEvalTruth(Workspace(root_)).gt_sampling.has_value());
+  EvalOptions options = Options();
+  options.tau = 0.0;
+  EvalSummary summary;
+  ASSERT_EQ(RunEvalStage(Workspace(root_), options, false, &summary), StageOutcome::kRan);
+  EXPECT_FALSE(summary.report.contains("completeness"));
+}
+
+TEST_F(EvalStageTest, DefaultTauFollowsThePaperWhereTheGroundTruthIsDenseEnough) {
+  const fs::path world = root_ / "truth" / "world.json";
+  EvalOptions options = Options();
+  options.tau = 0.0;
+  options.curve_points = 4;
+  for (const auto& [spacing, tau] : {std::pair{0.0025, 0.01}, std::pair{0.004, 0.016}}) {
+    WriteJsonFile(world, {{"gt_spacing", spacing}, {"gt_seed", 1}, {"gt_patch_size", 0.5}});
+    // A 10 cm square keeps the 2.5 mm ground truth cheap.
+    geom::Mesh small;
+    small.vertices = {{1, 1, 0}, {1.1f, 1, 0}, {1.1f, 1.1f, 0}, {1, 1.1f, 0}};
+    small.triangles = {{0, 1, 2}, {0, 2, 3}};
+    geom::WritePly((root_ / "truth" / "mesh.ply").string(), small);
+    WriteText((root_ / "truth" / "faces.csv").string(), "face,indoor\n0,0\n1,0\n");
+    EvalSummary summary;
+    ASSERT_EQ(RunEvalStage(Workspace(root_), options, true, &summary), StageOutcome::kRan);
+    EXPECT_DOUBLE_EQ(summary.report["completeness"]["tau"].get<double>(), tau) << spacing;
+    EXPECT_DOUBLE_EQ(summary.report["completeness"]["voxel_size"].get<double>(), tau / 2);
+  }
 }
 
 TEST(LinePlot, DrawsAxesSeriesAndLegend) {

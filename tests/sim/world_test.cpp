@@ -10,6 +10,7 @@
 #include "geom/error.h"
 #include "geom/ply.h"
 #include "geom/ptx.h"
+#include "geom/surface_sampler.h"
 #include "test_util.h"
 
 namespace scanmerge::sim {
@@ -75,7 +76,7 @@ TEST(World, WritesAWorkspaceThatLaterStagesCanRead) {
   // truth/: every file, consistent with the model.
   for (const char* file :
        {"mesh.ply", "faces.csv", "cameras.json", "stations.json", "sfm_error.json", "points.csv",
-        "reference_pairs.json", "gt_dense.ply", "world.json"}) {
+        "reference_pairs.json", "gt_preview.ply", "world.json"}) {
     EXPECT_TRUE(fs::exists(ws / "truth" / file)) << file;
   }
   EXPECT_EQ(ReadJson(ws / "truth" / "cameras.json").size(), 135u);
@@ -83,9 +84,28 @@ TEST(World, WritesAWorkspaceThatLaterStagesCanRead) {
   EXPECT_GT(pairs.size(), 0u);
   for (const auto& pair : pairs)
     EXPECT_TRUE(model.points3D.Contains(pair.at("point3D_id").get<uint64_t>()));
-  const geom::PlyHeader gt = geom::ReadPlyHeader((ws / "truth" / "gt_dense.ply").string());
-  EXPECT_EQ(gt.Find("vertex")->count, summary.num_gt_points);
-  EXPECT_GT(summary.num_gt_points, 100'000u);
+  // The dense ground truth is not stored: world.json says how eval draws it from the mesh, and
+  // the same sampler there counts the same samples, one per (5 mm)^2 of the surface.
+  const nlohmann::json world = ReadJson(ws / "truth" / "world.json");
+  geom::SurfaceSamplerOptions sampling;
+  sampling.spacing = world.at("gt_spacing").get<double>();
+  sampling.seed = world.at("gt_seed").get<uint64_t>();
+  sampling.patch_size = world.at("gt_patch_size").get<double>();
+  EXPECT_DOUBLE_EQ(sampling.spacing, 0.005);
+  EXPECT_DOUBLE_EQ(world.at("reference_radius").get<double>(), 0.1);
+  const geom::Mesh mesh = geom::ReadPlyMesh((ws / "truth" / "mesh.ply").string());
+  EXPECT_EQ(geom::SurfaceSampler(mesh, sampling).NumSamples(), summary.num_gt_points);
+  EXPECT_EQ(world.at("gt_points").get<size_t>(), summary.num_gt_points);
+  const double expected = mesh.SurfaceArea() / (sampling.spacing * sampling.spacing);
+  EXPECT_NEAR(static_cast<double>(summary.num_gt_points), expected, 0.001 * expected);
+  // The preview: a coloured, coarser sampling of the same surface, for viewing.
+  const geom::PlyData preview = geom::ReadPly((ws / "truth" / "gt_preview.ply").string());
+  EXPECT_EQ(preview.points.size(), summary.num_gt_preview_points);
+  EXPECT_EQ(world.at("gt_preview").at("points").get<size_t>(), summary.num_gt_preview_points);
+  EXPECT_TRUE(preview.points.HasColors());
+  const double preview_expected = mesh.SurfaceArea() / (0.05 * 0.05);
+  EXPECT_NEAR(static_cast<double>(preview.points.size()), preview_expected,
+              0.01 * preview_expected);
 
   // The SfM frame is the world moved by the recorded similarity: each consistent point sits near
   // its true surface point mapped into the SfM frame (drift is a few cm here).
