@@ -9,24 +9,19 @@
 #include <thread>
 
 #include "geom/error.h"
+#include "geom/mix64.h"
 
 namespace scanmerge::geom {
 namespace {
-
-uint64_t Mix(uint64_t z) {
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-  return z ^ (z >> 31);
-}
 
 // SplitMix64: small state, fast, and good enough for sample positions; one per patch.
 class PatchRandom {
  public:
   PatchRandom(uint64_t seed, uint32_t face, uint32_t index)
-      : state_(Mix(Mix(seed) ^ (static_cast<uint64_t>(face) << 32 | index))) {}
+      : state_(Mix64(Mix64(seed) ^ (static_cast<uint64_t>(face) << 32 | index))) {}
   double Uniform() {  // [0, 1)
     state_ += 0x9e3779b97f4a7c15ULL;
-    return static_cast<double>(Mix(state_) >> 11) * 0x1.0p-53;
+    return static_cast<double>(Mix64(state_) >> 11) * 0x1.0p-53;
   }
 
  private:

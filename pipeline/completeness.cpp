@@ -11,6 +11,7 @@
 
 #include "geom/error.h"
 #include "geom/kdtree.h"
+#include "geom/mix64.h"
 #include "geom/progress.h"
 #include "render/parallel.h"
 
@@ -38,12 +39,6 @@ int64_t Cell(float x, double inv) {
 
 int64_t FloorDiv(int64_t a, int64_t b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
 
-uint64_t Mix(uint64_t z) {
-  z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
-  return z ^ (z >> 31);
-}
-
 // The voxels of one tile: an open-addressing table from a packed cell key to the voxel's sums,
 // voxels in the order they were first touched.
 class TileVoxels {
@@ -66,7 +61,7 @@ class TileVoxels {
 
   void Add(uint64_t key, const Eigen::Vector3d& point, uint32_t face) {
     size_t mask = slots_.size() - 1;
-    for (size_t i = Mix(key) & mask;; i = (i + 1) & mask) {
+    for (size_t i = geom::Mix64(key) & mask;; i = (i + 1) & mask) {
       const uint32_t slot = slots_[i];
       if (slot == kEmpty) {
         slots_[i] = static_cast<uint32_t>(voxels_.size());
@@ -91,7 +86,7 @@ class TileVoxels {
     slots_.assign(2 * slots_.size(), kEmpty);
     const size_t mask = slots_.size() - 1;
     for (size_t v = 0; v < voxels_.size(); ++v) {
-      size_t i = Mix(voxels_[v].key) & mask;
+      size_t i = geom::Mix64(voxels_[v].key) & mask;
       while (slots_[i] != kEmpty) i = (i + 1) & mask;
       slots_[i] = static_cast<uint32_t>(v);
     }
@@ -185,7 +180,7 @@ std::vector<Eigen::Vector3f> VoxelDownsample(std::span<const Eigen::Vector3f> po
   for (const Eigen::Vector3f& p : points) {
     const Eigen::Vector3d q = p.cast<double>();
     const VoxelKey key{Cell(p.x(), inv), Cell(p.y(), inv), Cell(p.z(), inv)};
-    for (size_t i = Mix(VoxelKeyHash()(key)) & mask;; i = (i + 1) & mask) {
+    for (size_t i = geom::Mix64(VoxelKeyHash()(key)) & mask;; i = (i + 1) & mask) {
       if (slots[i] == kEmpty) {
         slots[i] = static_cast<uint32_t>(sums.size());
         keys.push_back(key);

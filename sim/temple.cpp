@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "geom/error.h"
+#include "geom/mix64.h"
 
 namespace scanmerge::sim {
 namespace {
@@ -373,12 +374,7 @@ HallRecipe ReadHall(const RecipeReader& reader, const json& object, const std::s
 class Rng {
  public:
   explicit Rng(uint64_t seed) : state_(seed) {}
-  uint64_t Next() {
-    uint64_t z = (state_ += 0x9e3779b97f4a7c15ull);
-    z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ull;
-    z = (z ^ (z >> 27)) * 0x94d049bb133111ebull;
-    return z ^ (z >> 31);
-  }
+  uint64_t Next() { return geom::Mix64(state_ += 0x9e3779b97f4a7c15ull); }
   uint32_t Next32() { return static_cast<uint32_t>(Next() >> 32); }
   double Uniform(double a, double b) {
     return a + (b - a) * static_cast<double>(Next() >> 11) * 0x1.0p-53;
