@@ -20,18 +20,6 @@ namespace {
 
 constexpr float kInf = std::numeric_limits<float>::infinity();
 
-struct VoxelKey {
-  int64_t x, y, z;
-  bool operator==(const VoxelKey&) const = default;
-};
-
-struct VoxelKeyHash {
-  size_t operator()(const VoxelKey& k) const {
-    // Large odd multipliers spread neighbouring cells over the buckets.
-    return static_cast<size_t>(k.x * 73856093LL ^ k.y * 19349663LL ^ k.z * 83492791LL);
-  }
-};
-
 // The cell of a coordinate, exactly as VoxelDownsample computes it.
 int64_t Cell(float x, double inv) {
   return static_cast<int64_t>(std::floor(static_cast<double>(x) * inv));

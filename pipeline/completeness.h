@@ -14,6 +14,7 @@
 #pragma once
 
 #include <array>
+#include <cstddef>
 #include <cstdint>
 #include <span>
 #include <vector>
@@ -23,6 +24,19 @@
 #include "geom/surface_sampler.h"
 
 namespace scanmerge::pipeline {
+
+// A voxel's integer cell, and a hash for unordered containers of them.
+struct VoxelKey {
+  int64_t x, y, z;
+  bool operator==(const VoxelKey&) const = default;
+};
+
+struct VoxelKeyHash {
+  size_t operator()(const VoxelKey& k) const {
+    // Large odd multipliers spread neighbouring cells over the buckets.
+    return static_cast<size_t>(k.x * 73856093LL ^ k.y * 19349663LL ^ k.z * 83492791LL);
+  }
+};
 
 // One point per occupied voxel of size `voxel_size` (cells floor(x / size)), at the mean of the
 // points in it, in the order the voxels were first touched (deterministic). voxel_size > 0.

@@ -20,6 +20,7 @@
 #include "geom/progress.h"
 #include "geom/text_reader.h"
 #include "optimize/umeyama.h"
+#include "pipeline/completeness.h"
 #include "pipeline/correspondences.h"
 #include "pipeline/json_io.h"
 #include "pipeline/plan_evaluation.h"
@@ -755,22 +756,13 @@ void WriteErrorPly(const fs::path& path, const std::vector<Eigen::Vector3f>& poi
 
 // The first point of each cube of size `cell`, with its distance: the clouds at τ/2 are GBs.
 void ThinToCubes(double cell, std::vector<Eigen::Vector3f>* points, std::vector<float>* distances) {
-  struct Cube {
-    int64_t x, y, z;
-    bool operator==(const Cube&) const = default;
-  };
-  struct CubeHash {
-    size_t operator()(const Cube& c) const {
-      return static_cast<size_t>(c.x * 73856093LL ^ c.y * 19349663LL ^ c.z * 83492791LL);
-    }
-  };
-  std::unordered_set<Cube, CubeHash> taken;
+  std::unordered_set<VoxelKey, VoxelKeyHash> taken;
   size_t kept = 0;
   for (size_t i = 0; i < points->size(); ++i) {
     const Eigen::Vector3f& p = (*points)[i];
-    const Cube cube{static_cast<int64_t>(std::floor(p.x() / cell)),
-                    static_cast<int64_t>(std::floor(p.y() / cell)),
-                    static_cast<int64_t>(std::floor(p.z() / cell))};
+    const VoxelKey cube{static_cast<int64_t>(std::floor(p.x() / cell)),
+                        static_cast<int64_t>(std::floor(p.y() / cell)),
+                        static_cast<int64_t>(std::floor(p.z() / cell))};
     if (!taken.insert(cube).second) continue;
     (*points)[kept] = p;
     (*distances)[kept] = (*distances)[i];

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <stdexcept>
 
@@ -51,45 +52,50 @@ TruthCameras ReadTruthCameras(const fs::path& path) {
   return truth;
 }
 
-std::vector<std::string> SplitCsvLine(const std::string& line) {
-  std::vector<std::string> fields;
-  size_t start = 0;
-  for (size_t comma; (comma = line.find(',', start)) != std::string::npos; start = comma + 1)
-    fields.push_back(line.substr(start, comma - start));
-  fields.push_back(line.substr(start));
-  return fields;
-}
-
-// Per face: 1 when it is low-texture or complex (truth/faces.csv).
-std::vector<uint8_t> ReadHardFaces(const fs::path& path, size_t num_faces) {
+// Calls row(line number, fields) for every non-empty line of a CSV file after its header, which
+// must start with `header` (`shown` in the error).
+void ForEachCsvRow(const fs::path& path, const std::string& header, const std::string& shown,
+                   const std::function<void(int64_t, const std::vector<std::string>&)>& row) {
   std::ifstream in(path);
   if (!in) throw Error(path.string(), "", "cannot open");
   std::string line;
   std::getline(in, line);
-  if (line.rfind("face,material,low_texture,complex", 0) != 0)
-    throw Error::AtLine(path.string(), 1, "header face,material,low_texture,complex,... expected");
+  if (line.rfind(header, 0) != 0)
+    throw Error::AtLine(path.string(), 1, "header " + shown + " expected");
+  std::vector<std::string> fields;
+  for (int64_t line_number = 2; std::getline(in, line); ++line_number) {
+    if (line.empty()) continue;
+    fields.clear();
+    size_t start = 0;
+    for (size_t comma; (comma = line.find(',', start)) != std::string::npos; start = comma + 1)
+      fields.push_back(line.substr(start, comma - start));
+    fields.push_back(line.substr(start));
+    row(line_number, fields);
+  }
+}
+
+// Per face: 1 when it is low-texture or complex (truth/faces.csv).
+std::vector<uint8_t> ReadHardFaces(const fs::path& path, size_t num_faces) {
   std::vector<uint8_t> hard(num_faces, 0);
   std::vector<uint8_t> listed(num_faces, 0);
-  int64_t line_number = 1;
-  while (std::getline(in, line)) {
-    ++line_number;
-    if (line.empty()) continue;
-    const std::vector<std::string> fields = SplitCsvLine(line);
-    long face = -1;
-    try {
-      if (fields.size() < 4) throw std::invalid_argument("fields");
-      face = std::stol(fields[0]);
-    } catch (const std::exception&) {
-      face = -1;
-    }
-    if (face < 0 || size_t(face) >= num_faces || (fields[2] != "0" && fields[2] != "1") ||
-        (fields[3] != "0" && fields[3] != "1")) {
-      throw Error::AtLine(path.string(), line_number,
-                          fmt::format("face id < {} and 0/1 labels expected", num_faces));
-    }
-    hard[face] = fields[2] == "1" || fields[3] == "1";
-    listed[face] = 1;
-  }
+  ForEachCsvRow(
+      path, "face,material,low_texture,complex", "face,material,low_texture,complex,...",
+      [&](int64_t line_number, const std::vector<std::string>& fields) {
+        long face = -1;
+        try {
+          if (fields.size() < 4) throw std::invalid_argument("fields");
+          face = std::stol(fields[0]);
+        } catch (const std::exception&) {
+          face = -1;
+        }
+        if (face < 0 || size_t(face) >= num_faces || (fields[2] != "0" && fields[2] != "1") ||
+            (fields[3] != "0" && fields[3] != "1")) {
+          throw Error::AtLine(path.string(), line_number,
+                              fmt::format("face id < {} and 0/1 labels expected", num_faces));
+        }
+        hard[face] = fields[2] == "1" || fields[3] == "1";
+        listed[face] = 1;
+      });
   if (std::find(listed.begin(), listed.end(), 0) != listed.end())
     throw Error(path.string(), "",
                 fmt::format("not every one of the {} faces is listed", num_faces));
@@ -99,31 +105,23 @@ std::vector<uint8_t> ReadHardFaces(const fs::path& path, size_t num_faces) {
 // Per face: the consistent SfM points whose true surface point lies on it (truth/points.csv:
 // point3D_id,x,y,z,face,consistent; face -1 for none).
 std::vector<int64_t> ReadSfmPointsPerFace(const fs::path& path, size_t num_faces) {
-  std::ifstream in(path);
-  if (!in) throw Error(path.string(), "", "cannot open");
-  std::string line;
-  std::getline(in, line);
-  if (line.rfind("point3D_id,x,y,z,face,consistent", 0) != 0)
-    throw Error::AtLine(path.string(), 1, "header point3D_id,x,y,z,face,consistent expected");
   std::vector<int64_t> counts(num_faces, 0);
-  int64_t line_number = 1;
-  while (std::getline(in, line)) {
-    ++line_number;
-    if (line.empty()) continue;
-    const std::vector<std::string> fields = SplitCsvLine(line);
-    long face = -2;
-    try {
-      if (fields.size() == 6) face = std::stol(fields[4]);
-    } catch (const std::exception&) {
-      face = -2;
-    }
-    if (face < -1 || face >= long(num_faces) || (fields[5] != "0" && fields[5] != "1")) {
-      throw Error::AtLine(
-          path.string(), line_number,
-          fmt::format("6 fields, a face id in [-1, {}) and 0/1 expected", num_faces));
-    }
-    if (face >= 0 && fields[5] == "1") ++counts[face];
-  }
+  const std::string header = "point3D_id,x,y,z,face,consistent";
+  ForEachCsvRow(
+      path, header, header, [&](int64_t line_number, const std::vector<std::string>& fields) {
+        long face = -2;
+        try {
+          if (fields.size() == 6) face = std::stol(fields[4]);
+        } catch (const std::exception&) {
+          face = -2;
+        }
+        if (face < -1 || face >= long(num_faces) || (fields[5] != "0" && fields[5] != "1")) {
+          throw Error::AtLine(
+              path.string(), line_number,
+              fmt::format("6 fields, a face id in [-1, {}) and 0/1 expected", num_faces));
+        }
+        if (face >= 0 && fields[5] == "1") ++counts[face];
+      });
   return counts;
 }
 
