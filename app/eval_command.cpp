@@ -1,5 +1,5 @@
 // `scanmerge eval --workspace WS [--tau M] [--reference-radius M] [--no-baselines]
-// [--no-omega-sweep] [--force]`:
+// [--no-omega-sweep] [--no-completeness] [--force]`:
 // the paper's evaluation against truth/ (pipeline/eval_stage.h); prints the tables at the end.
 #include <cmath>
 #include <cstdio>
@@ -21,6 +21,7 @@ struct EvalArgs {
   std::string workspace;
   bool no_baselines = false;
   bool no_omega_sweep = false;
+  bool no_completeness = false;
   bool force = false;
 };
 
@@ -40,6 +41,8 @@ void RegisterEvalCommand(CLI::App& app, CommandRegistry* registry) {
       ->capture_default_str();
   command->add_flag("--no-baselines", args->no_baselines, "skip the two ICP baselines");
   command->add_flag("--no-omega-sweep", args->no_omega_sweep, "skip the omega sweep");
+  command->add_flag("--no-completeness", args->no_completeness,
+                    "skip precision, recall and F-score (the dense ground truth)");
   command->add_flag("--force", args->force, "run even when eval/ is up to date");
   registry->Add(command, [args] {
     pipeline::EvalOptions options;
@@ -53,6 +56,7 @@ void RegisterEvalCommand(CLI::App& app, CommandRegistry* registry) {
     options.reference_radius = args->reference_radius;
     options.baselines = !args->no_baselines;
     options.omega_sweep = !args->no_omega_sweep;
+    options.completeness = !args->no_completeness;
     const pipeline::Workspace workspace(args->workspace);
     pipeline::EvalSummary summary;
     const pipeline::StageOutcome outcome =

@@ -32,9 +32,10 @@
 // observation of the captured image plus the space term: the match says that this pixel of image j
 // sees that laser point, which constrains camera j against the scan (2 + 3 equations for 3
 // unknowns). Holding the mesh hit fixed instead would tie the scan to the mesh, which is built from
-// the very SfM points being corrected. The new point starts at the laser point under the scan's
-// initial similarity, not at the mesh hit: where the SfM is sparse the mesh is metres off, and a
-// start there drags the scan after it. The new points are not written into the model.
+// the very SfM points being corrected. The new point starts on the captured pixel's ray at the foot
+// of the laser point under the scan's initial similarity, not at the mesh hit: where the SfM is
+// sparse the mesh is metres off, and a start there drags the scan after it. The new points are not
+// written into the model.
 #pragma once
 
 #include <cstdint>
@@ -62,6 +63,8 @@ struct SpaceCorrespondence {
   Eigen::Vector3d point_in_sfm = Eigen::Vector3d::Zero();   // mesh hit (reported, not used)
   Eigen::Vector3d point_in_scan = Eigen::Vector3d::Zero();  // the laser point
   double range = 0.0;  // metres from the scan origin, for the laser point's sigma
+  // Metres a pixel of the synthetic view spans at the laser point: the match's own uncertainty.
+  double footprint = 0.0;
 };
 
 enum class LinearSolver { kAuto, kDenseSchur, kSparseSchur, kIterativeSchur };
@@ -79,9 +82,13 @@ struct GeneralizedBaOptions {
   double huber_delta = 2.0;
   // Sigma of an image observation in pixels (COLMAP models carry no feature scale).
   double reprojection_sigma_px = 1.0;
-  // Sigma of a laser correspondence in metres: a + b * range.
+  // Sigma of a laser correspondence in metres: sqrt((a + b * range)^2 + (m * footprint)^2), the
+  // laser point's own noise and that of the match, m pixels of the synthetic view where it was
+  // made. The match dominates: a pixel of a 384-pixel cube face spans 5 cm at 10 m, one of an
+  // aerial view 10 cm or more, where the laser's a + b * range is 2 cm.
   double space_sigma_base = 0.01;
   double space_sigma_per_metre = 0.001;
+  double space_sigma_match_px = 1.0;
   // Sigma (SfM units) of a prior holding each camera centre near where the SfM put it; 0 turns it
   // off. Images of one station share a centre, so a camera whose points are all seen only from its
   // own station has a translation no reprojection constrains: without the prior such cameras

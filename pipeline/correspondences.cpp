@@ -9,7 +9,7 @@
 namespace scanmerge::pipeline {
 namespace {
 
-constexpr const char* kMatchesFormat = "scanmerge-matches-1";
+constexpr const char* kMatchesFormat = "scanmerge-matches-2";
 constexpr const char* kCoarseFormat = "scanmerge-coarse-1";
 constexpr const char* kSummaryFormat = "scanmerge-coarse-summary-1";
 
@@ -220,7 +220,8 @@ void WriteScanMatches(const std::filesystem::path& path, const ScanMatches& matc
                                {"point_in_sfm", Vec(c.point_in_sfm)},
                                {"source", SfmPointSourceName(c.source)},
                                {"point3D_id", c.point3D_id},
-                               {"range", c.range}});
+                               {"range", c.range},
+                               {"footprint", c.footprint}});
   }
   WriteJsonFile(path, {{"format", kMatchesFormat},
                        {"scan", matches.scan},
@@ -273,6 +274,7 @@ ScanMatches ReadScanMatches(const std::filesystem::path& path) {
                   "expected a point3D_id >= 0 for source \"track\" and -1 for \"mesh\"");
     }
     c.range = r.Number(v, "range", where, 0.0);
+    c.footprint = r.Number(v, "footprint", where, 0.0);
     out.correspondences.push_back(std::move(c));
   }
   return out;

@@ -41,12 +41,16 @@ struct Correspondence {
   int64_t image_id = -1;
   Eigen::Vector2d xy_synthetic = Eigen::Vector2d::Zero();  // pixels, centre of top-left = 0.5
   Eigen::Vector2d xy_captured = Eigen::Vector2d::Zero();
-  int64_t laser_index = -1;  // index in the scan file's point order
+  int64_t laser_index = -1;  // the laser point that won the feature's pixel (scan file order)
+  // The laser surface at the feature's sub-pixel position, through the view's depth.
   Eigen::Vector3d point_in_scan = Eigen::Vector3d::Zero();
   Eigen::Vector3d point_in_sfm = Eigen::Vector3d::Zero();
   SfmPointSource source = SfmPointSource::kTrack;
   int64_t point3D_id = -1;  // the SfM track point (source kTrack), else -1
   double range = 0.0;       // metres from the scan origin
+  // Metres one pixel of the synthetic view spans at the laser point (its depth in the view over
+  // the focal length): how far off the match's laser point may be from the captured feature's.
+  double footprint = 0.0;
 };
 
 struct ScanMatches {

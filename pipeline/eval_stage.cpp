@@ -206,6 +206,28 @@ PairVisibility ComputePairVisibility(
   return visibility;
 }
 
+void SelectReferencePairs(int pairs, EvalTruth* truth, PairVisibility* visibility) {
+  std::vector<size_t> kept;
+  int left[2] = {pairs - pairs / 2, pairs / 2};  // outdoor, indoor
+  for (size_t i = 0; i < truth->reference_pairs.size(); ++i) {
+    int& room = left[truth->reference_pairs[i].indoor ? 1 : 0];
+    if (room == 0) continue;
+    bool seen = false;
+    for (const auto& [name, flags] : *visibility) seen = seen || flags.at(i) != 0;
+    if (!seen) continue;
+    kept.push_back(i);
+    --room;
+  }
+  std::vector<ReferencePair> selected;
+  for (size_t i : kept) selected.push_back(truth->reference_pairs[i]);
+  truth->reference_pairs = std::move(selected);
+  for (auto& [name, flags] : *visibility) {
+    std::vector<uint8_t> kept_flags;
+    for (size_t i : kept) kept_flags.push_back(flags[i]);
+    flags = std::move(kept_flags);
+  }
+}
+
 MergingAccuracy ComputeMergingAccuracy(const geom::Reconstruction& model,
                                        const ScanPoses& sfm_from_scan, const EvalTruth& truth,
                                        const PairVisibility* visibility) {
@@ -607,6 +629,7 @@ void EvalOptions::Check() const {
     throw Error("", "reference_radius", "must be finite and >= 0");
   }
   if (curve_points < 2) throw Error("", "curve_points", "must be >= 2");
+  if (reference_pairs < 1) throw Error("", "reference_pairs", "must be >= 1");
   if (threads < 0) throw Error("", "threads", "must be >= 0");
   if (omega_sweep && omega_lg.empty()) throw Error("", "omega_lg", "must not be empty");
   for (int lg : omega_lg) {
@@ -618,9 +641,11 @@ void EvalOptions::Check() const {
 json EvalOptions::ToJson() const {
   return {{"tau", tau},
           {"reference_radius", reference_radius},
+          {"reference_pairs", reference_pairs},
           {"curve_points", curve_points},
           {"baselines", baselines},
           {"omega_sweep", omega_sweep},
+          {"completeness", completeness},
           {"omega_lg", omega_lg},
           {"merge", merge.ToJson()}};
 }
@@ -1020,10 +1045,11 @@ std::string MarkdownTables(const json& report) {
   if (merging.contains("fine")) {
     const json& f = merging["fine"];
     md += fmt::format(
-        "\n{} reference pairs measured ({} indoor, {} outdoor), each in the nearest scan that has "
-        "a "
-        "laser point within {:.3g} cm of it; {} seen by no merged scan, {} not in the model.\n",
+        "\n{} reference pairs measured ({} indoor, {} outdoor), the first of the {} candidates "
+        "(farthest-point order) that a scan saw, each in the nearest scan that has a laser point "
+        "within {:.3g} cm of it; {} seen by no merged scan, {} not in the model.\n",
         f["pairs"].size(), f["num_indoor"].get<int>(), f["num_outdoor"].get<int>(),
+        report.value("reference_candidates", size_t{0}),
         report["reference_radius"].get<double>() * 100.0, f["num_unseen"].get<int>(),
         f["num_missing"].get<int>());
   }
@@ -1127,7 +1153,7 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
   spec.inputs = {"sparse", "scans", "coarse", "matches", "merged", "plan", "truth"};
   spec.output = "eval";
   return RunStage(workspace, spec, force, [&](const fs::path& staging) {
-    const EvalTruth truth = LoadEvalTruth(workspace);
+    EvalTruth truth = LoadEvalTruth(workspace);
     const double tau = options.tau > 0.0 ? options.tau : DefaultTau(truth);
     const geom::Reconstruction sparse = geom::ReadColmapModel(workspace.sparse().string());
     const geom::Reconstruction fine_model =
@@ -1182,8 +1208,10 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
     const double reference_radius = options.reference_radius > 0.0
                                         ? options.reference_radius
                                         : truth.reference_radius.value_or(0.1);
-    const PairVisibility visibility =
-        ComputePairVisibility(truth, points_in_scan, reference_radius);
+    PairVisibility visibility = ComputePairVisibility(truth, points_in_scan, reference_radius);
+    const size_t num_candidates = truth.reference_pairs.size();
+    SelectReferencePairs(options.reference_pairs, &truth, &visibility);
+    report["reference_candidates"] = num_candidates;
     json merging = json::object();
     for (const Method& m : methods) {
       merging[m.key] =
@@ -1249,7 +1277,7 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
     }
     report["planning"] = planning;
 
-    if (truth.gt_sampling && !truth.mesh.empty()) {
+    if (options.completeness && truth.gt_sampling && !truth.mesh.empty()) {
       std::map<std::string, geom::Sim3> world_from_scan;
       for (const auto& [name, sim] : fine_scans) {
         world_from_scan[name] = fine_poses.world_from_sfm * sim;

@@ -108,6 +108,12 @@ PairVisibility ComputePairVisibility(
     const EvalTruth& truth,
     const std::map<std::string, std::vector<Eigen::Vector3f>>& points_in_scan, double radius);
 
+// The pairs to measure: truth/reference_pairs.json lists candidates in farthest-point order, and
+// the paper's surveyor picks pairs on both clouds, evenly spread; so the first `pairs` / 2 outdoor
+// and indoor candidates that some scan saw are kept (evenly spread over what the scans cover).
+// Restricts the truth's pairs and every scan's flags to them, in candidate order.
+void SelectReferencePairs(int pairs, EvalTruth* truth, PairVisibility* visibility);
+
 // Each pair is measured in the nearest (by true origin) of the given scans that saw it (every scan
 // when `visibility` is null); a pair no given scan saw counts in num_unseen. Throws
 // scanmerge::Error when `sfm_from_scan` is empty or names a scan truth/scans.json lacks.
@@ -191,9 +197,12 @@ struct EvalOptions {
   // A scan saw a reference point when a laser point lies this close to it (metres); 0: truth/
   // world.json's reference_radius (about twice the scanner's point spacing), 10 cm without one.
   double reference_radius = 0.0;
-  int curve_points = 40;                                 // thresholds over (0, 4 τ] for the curves
-  bool baselines = true;                                 // the two ICP baselines (ComputeBaseline)
-  bool omega_sweep = true;                               // Table omega
+  // Reference pairs measured, half outdoor, half indoor (the paper: 40); SelectReferencePairs.
+  int reference_pairs = 40;
+  int curve_points = 40;     // thresholds over (0, 4 τ] for the curves
+  bool baselines = true;     // the two ICP baselines (ComputeBaseline)
+  bool omega_sweep = true;   // Table omega
+  bool completeness = true;  // Table reconstruction (the longest part: the dense ground truth)
   std::vector<int> omega_lg = {-3, -2, -1, 0, 1, 2, 3};  // lg(r_c)
   MergeOptions merge;                                    // for the sweep and the baselines
   int threads = 0;  // 0: the process default (render::ResolveThreads); results do not depend on it

@@ -208,8 +208,11 @@ PairResult MatchPair(const PairTask& task, const FeatureSet& synthetic,
     c.xy_synthetic = xy_s;
     c.xy_captured = xy_c;
     c.laser_index = index;
-    c.point_in_scan = scan.points.xyz[static_cast<size_t>(index)].cast<double>();
+    c.point_in_scan = SurfaceAtFeature(*task.view, view_images, xy_s);
     c.range = (c.point_in_scan - scan.origin_in_scan).norm();
+    const geom::Camera& view_camera = task.view->camera;
+    c.footprint = std::max(0.0, (task.view->cam_from_scan * c.point_in_scan).z()) /
+                  (0.5 * (view_camera.FocalX() + view_camera.FocalY()));
     const std::optional<uint64_t> track =
         NearestTrackPoint(*task.image, xy_c, options.track_radius);
     if (track) {
@@ -259,6 +262,28 @@ std::string FigureName(const std::string& scan, const std::string& view, const s
 }
 
 }  // namespace
+
+Eigen::Vector3d SurfaceAtFeature(const SynthView& view, const render::SplatOutput& images,
+                                 const Eigen::Vector2d& xy) {
+  const int px = static_cast<int>(std::floor(xy.x()));
+  const int py = static_cast<int>(std::floor(xy.y()));
+  double depth = images.depth(px, py);
+  const int x0 = static_cast<int>(std::floor(xy.x() - 0.5));
+  const int y0 = static_cast<int>(std::floor(xy.y() - 0.5));
+  if (x0 >= 0 && y0 >= 0 && x0 + 1 < images.depth.width && y0 + 1 < images.depth.height) {
+    const double d00 = images.depth(x0, y0), d10 = images.depth(x0 + 1, y0);
+    const double d01 = images.depth(x0, y0 + 1), d11 = images.depth(x0 + 1, y0 + 1);
+    const bool real = images.mask(x0, y0) && images.mask(x0 + 1, y0) && images.mask(x0, y0 + 1) &&
+                      images.mask(x0 + 1, y0 + 1);
+    const double lo = std::min({d00, d10, d01, d11}), hi = std::max({d00, d10, d01, d11});
+    if (real && hi <= 1.02 * lo) {
+      const double fx = xy.x() - 0.5 - x0, fy = xy.y() - 0.5 - y0;
+      depth = (1 - fy) * ((1 - fx) * d00 + fx * d10) + fy * ((1 - fx) * d01 + fx * d11);
+    }
+  }
+  const Eigen::Vector3d point_in_view = depth * view.camera.CamFromImg(xy).homogeneous();
+  return view.cam_from_scan.Inverse() * point_in_view;
+}
 
 void MatchStageOptions::Check() const {
   if (!(max_distance > 0.0) || !std::isfinite(max_distance)) {

@@ -20,11 +20,14 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
 #include "pipeline/feature_matching.h"
 #include "pipeline/stage.h"
+#include "pipeline/synth_meta.h"
 #include "pipeline/workspace.h"
+#include "render/splat.h"
 
 namespace scanmerge::pipeline {
 
@@ -67,6 +70,16 @@ struct MatchStageSummary {
   // One line per scan.
   std::string Summary() const;
 };
+
+// Where the laser surface lies at a synthetic keypoint `xy` (pixels, centre of the top-left pixel
+// (0.5, 0.5)) of `view`, in the scan frame: the view's depth interpolated bilinearly at xy where
+// the four real pixels around it lie within 2 % of each other in depth (one surface), else the
+// depth of the pixel xy falls in, back-projected along xy's own ray. The winning laser point of
+// the pixel lies anywhere in the pixel's footprint, and on a surface seen at a slant at its near
+// edge (the depth test keeps the nearest): a bias of up to half a pixel towards the camera, 4 cm on
+// an aerial view. xy's pixel must hold a laser point (real or filled).
+Eigen::Vector3d SurfaceAtFeature(const SynthView& view, const render::SplatOutput& images,
+                                 const Eigen::Vector2d& xy);
 
 // Reads scans/, synth/, sparse/, images/ and mesh/ (optional) and writes matches/ through
 // RunStage. Throws scanmerge::Error for missing or malformed inputs (a scan without synth output, a

@@ -48,6 +48,7 @@ std::vector<optimize::SpaceCorrespondence> InlierTerms(const MergeInputs::Scan& 
       term.point_in_sfm = c.point_in_sfm;
       term.point_in_scan = c.point_in_scan;
       term.range = c.range;
+      term.footprint = c.footprint;
       terms.push_back(term);
     }
   };
@@ -213,6 +214,7 @@ nlohmann::json MergeOptions::ToJson() const {
           {"reprojection_sigma_px", solver.reprojection_sigma_px},
           {"space_sigma_base", solver.space_sigma_base},
           {"space_sigma_per_metre", solver.space_sigma_per_metre},
+          {"space_sigma_match_px", solver.space_sigma_match_px},
           {"refine_scans", solver.refine_scans},
           {"max_num_iterations", solver.max_num_iterations},
           {"function_tolerance", solver.function_tolerance},

@@ -17,6 +17,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/features2d.hpp>
 
+#include "optimize/generalized_ba.h"
 #include "render/parallel.h"
 #include "sim/descriptor_neighbours.h"
 
@@ -618,6 +619,26 @@ SfmResult SfmSimulator::Reconstruct(const SfmError& error) const {
       image.points2D[k].point3D_id = point_of[offset[i] + k];
     }
     result.model.images.Add(image.image_id, std::move(image));
+  }
+  // 6. The global bundle adjustment; each point's error is then its residual RMS at the optimum.
+  if (options.bundle_adjust && !result.model.points3D.empty()) {
+    optimize::GeneralizedBaOptions ba;
+    ba.omega = 0.0;  // no scan: a plain bundle adjustment
+    std::vector<geom::Sim3> no_scans;
+    const optimize::GeneralizedBaSummary ba_summary =
+        optimize::RunGeneralizedBundleAdjustment(ba, {}, &result.model, &no_scans);
+    spdlog::info("sfm: {}", ba_summary.BriefReport());
+    for (geom::Point3D& point : result.model.points3D) {
+      double r2 = 0.0;
+      for (const geom::TrackElement& element : point.track) {
+        const geom::Image& image = *result.model.images.Find(element.image_id);
+        const geom::Camera& camera = *result.model.cameras.Find(image.camera_id);
+        r2 += (camera.ImgFromCam(image.cam_from_world * point.xyz) -
+               image.points2D[element.point2D_idx].xy)
+                  .squaredNorm();
+      }
+      point.error = std::sqrt(r2 / point.track.size());
+    }
   }
   summary.num_points = result.model.points3D.size();
   summary.mean_track_length =

@@ -38,6 +38,11 @@ struct SfmSimulatorOptions {
       true;  // false: verified with the true point instead of the epipolar line
   double max_reprojection_error = 4.0;  // px: observations beyond are dropped, as COLMAP filters
   double min_triangulation_angle_deg = 1.5;
+  // A global bundle adjustment of the triangulated model, as every SfM ends with one: the poses
+  // move off the drifted ones to fit the noisy and wrong observations, so that a later merge
+  // starts from a reprojection optimum, as it would from COLMAP (optimize/generalized_ba.h, with
+  // its camera priors and stations).
+  bool bundle_adjust = true;
   int threads = 0;  // 0: all hardware threads
   void Check() const;
 };

@@ -10,11 +10,13 @@
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
+#include <Eigen/Eigenvalues>
 #include <nlohmann/json.hpp>
 
 #include "geom/atomic_file.h"
 #include "geom/colmap_io.h"
 #include "geom/error.h"
+#include "geom/kdtree.h"
 #include "geom/ply.h"
 #include "geom/progress.h"
 #include "geom/ptx.h"
@@ -181,6 +183,32 @@ void WriteText(const fs::path& path, const std::string& text) {
 
 }  // namespace
 
+std::vector<uint8_t> OnSfmSurface(const geom::Reconstruction& model, double max_distance) {
+  constexpr size_t kNeighbours = 10;
+  constexpr float kRadius = 0.5f;
+  std::vector<Eigen::Vector3f> xyz;
+  xyz.reserve(model.points3D.size());
+  for (const geom::Point3D& point : model.points3D) xyz.push_back(point.xyz.cast<float>());
+  const geom::KdTree tree(xyz);
+  std::vector<uint8_t> on(xyz.size(), 0);
+  for (size_t i = 0; i < xyz.size(); ++i) {
+    const std::vector<geom::Neighbor> near = tree.Knn(xyz[i], kNeighbours + 1);
+    if (near.size() < kNeighbours + 1 || near.back().distance_squared > kRadius * kRadius) continue;
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    for (size_t k = 1; k < near.size(); ++k) mean += xyz[near[k].index].cast<double>();
+    mean /= static_cast<double>(kNeighbours);
+    Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
+    for (size_t k = 1; k < near.size(); ++k) {
+      const Eigen::Vector3d d = xyz[near[k].index].cast<double>() - mean;
+      covariance += d * d.transpose();
+    }
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(covariance);
+    const Eigen::Vector3d normal = solver.eigenvectors().col(0);
+    on[i] = std::abs(normal.dot(xyz[i].cast<double>() - mean)) < max_distance;
+  }
+  return on;
+}
+
 void WorldOptions::Check() const {
   if (scene != "temple")
     throw Error("", "--scene", "unknown scene \"" + scene + "\" (only \"temple\")");
@@ -188,7 +216,10 @@ void WorldOptions::Check() const {
     throw Error("", "--scale", "expected tiny, small or paper, got \"" + scale + "\"");
   }
   if (max_stations < 0) throw Error("", "--max-stations", "must be >= 0");
-  if (reference_pairs < 0) throw Error("", "reference_pairs", "must be >= 0");
+  if (reference_candidates < 0) throw Error("", "reference_candidates", "must be >= 0");
+  if (!(reference_max_plane_distance > 0.0)) {
+    throw Error("", "reference_max_plane_distance", "must be > 0");
+  }
   error.Check();
   render.Check();
 }
@@ -328,12 +359,15 @@ WorldSummary SimulateWorkspace(const WorldOptions& options, const fs::path& work
     std::string csv = "point3D_id,x,y,z,face,consistent\n";
     std::vector<Eigen::Vector3d> indoor, outdoor;
     std::vector<const SfmPointTruth*> indoor_ids, outdoor_ids;
+    const std::vector<uint8_t> on_surface =
+        OnSfmSurface(sfm_result.model, options.reference_max_plane_distance);
     size_t k = 0;
     for (const geom::Point3D& point : sfm_result.model.points3D) {
-      const SfmPointTruth& t = sfm_result.truth[k++];
+      const SfmPointTruth& t = sfm_result.truth[k];
+      const bool pickable = on_surface[k++] != 0;
       csv += fmt::format("{},{:.9g},{:.9g},{:.9g},{},{}\n", t.point3D_id, t.world.x(), t.world.y(),
                          t.world.z(), t.face, t.consistent ? 1 : 0);
-      if (!t.consistent || point.track.size() < 3 || t.face < 0) continue;
+      if (!t.consistent || point.track.size() < 3 || t.face < 0 || !pickable) continue;
       const bool in = (scene.face_labels[t.face] & kIndoor) != 0;
       (in ? indoor : outdoor).push_back(t.world);
       (in ? indoor_ids : outdoor_ids).push_back(&t);
@@ -347,8 +381,9 @@ WorldSummary SimulateWorkspace(const WorldOptions& options, const fs::path& work
             {{"point3D_id", ids[i]->point3D_id}, {"world", ToJson(ids[i]->world)}, {"indoor", in}});
       }
     };
-    add(outdoor, outdoor_ids, false, options.reference_pairs - options.reference_pairs / 2);
-    add(indoor, indoor_ids, true, options.reference_pairs / 2);
+    add(outdoor, outdoor_ids, false,
+        options.reference_candidates - options.reference_candidates / 2);
+    add(indoor, indoor_ids, true, options.reference_candidates / 2);
     WriteText(truth / "reference_pairs.json", pairs.dump(1) + "\n");
   }
   {

@@ -11,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "geom/reconstruction.h"
 #include "sim/laser_scanner.h"
 #include "sim/rigs.h"
 #include "sim/sfm_error.h"
@@ -28,7 +29,12 @@ struct WorldOptions {
   bool aerial = true;
   SfmErrorOptions error;
   ViewRenderOptions render;
-  int reference_pairs = 40;  // half outdoor, half indoor, as the paper's Quantitative Measure
+  // Candidates for the reference pairs of the paper's Quantitative Measure, half outdoor, half
+  // indoor, each half in farthest-point order: eval measures the first it finds a laser point at.
+  int reference_candidates = 400;
+  // A candidate lies within this of the plane of its 10 nearest SfM points (SfM units): a point a
+  // surveyor can pick on the SfM cloud, on the surface it shows.
+  double reference_max_plane_distance = 0.01;
   void Check() const;
 };
 
@@ -55,6 +61,12 @@ struct World {
 };
 
 World BuildWorld(const WorldOptions& options);
+
+// Whether each SfM point (model order) lies within max_distance of the plane of its 10 nearest SfM
+// points, all within 0.5 units: on the surface the SfM cloud shows, not floating off it, as a
+// surveyor picks a reference point. Reads the SfM cloud only. The small world's SfM points lie 2 cm
+// from their true places (median), but 10 % lie 0.2 m or more off, most along their rays.
+std::vector<uint8_t> OnSfmSurface(const geom::Reconstruction& model, double max_distance);
 
 // Writes the workspace (creating it). Throws scanmerge::Error if it exists and is not empty.
 WorldSummary SimulateWorkspace(const WorldOptions& options, const std::filesystem::path& workspace);

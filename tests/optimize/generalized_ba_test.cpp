@@ -213,8 +213,9 @@ TEST(GeneralizedBa, RecoversPosesPointsAndScansFromNoisyStart) {
   EXPECT_LT(summary.final.space(), summary.initial.space());
 }
 
-// A mesh hit's SfM position is only the match's lift; the new point starts at the laser point under
-// the scan's start, so a hit metres off (a coarse SfM mesh) changes nothing.
+// A mesh hit's SfM position is only the match's lift; the new point starts on the captured pixel's
+// ray at the foot of the laser point under the scan's start, so a hit metres off (a coarse SfM
+// mesh) changes nothing.
 TEST(GeneralizedBa, MeshHitPositionDoesNotDragTheScan) {
   const Scene scene = MakeScene(1, 0.5, 0.005);
   Start start = Perturb(scene, 2);
@@ -230,6 +231,55 @@ TEST(GeneralizedBa, MeshHitPositionDoesNotDragTheScan) {
     EXPECT_LT((start.sfm_from_scan[i].translation - far.sfm_from_scan[i].translation).norm(), 1e-9);
   }
   EXPECT_LT(Compare(scene, far.model, far.sfm_from_scan).scan1_origin, 0.01);
+}
+
+// A mesh hit's disagreement of laser and image is space error: its new point starts on the
+// captured pixel's ray, so its observation adds nothing to the initial reprojection cost (which
+// Eq. cost reads as the SfM's own) and its space term carries the distance from the ray.
+TEST(GeneralizedBa, MeshHitStartsOnItsRay) {
+  const Scene scene = MakeScene(1, 0.5, 0.005);
+  const Start start = Perturb(scene, 2);  // cameras and scans moved: the rays miss the laser points
+  std::vector<SpaceCorrespondence> tracks;
+  for (const SpaceCorrespondence& c : start.correspondences) {
+    if (c.point3D_id != geom::kInvalidPoint3DId) tracks.push_back(c);
+  }
+  ASSERT_EQ(tracks.size() + 2, start.correspondences.size());
+  GeneralizedBaOptions options = TestOptions();
+  options.max_num_iterations = 0;
+  auto initial = [&](const std::vector<SpaceCorrespondence>& correspondences) {
+    Start s = start;
+    return RunGeneralizedBundleAdjustment(options, correspondences, &s.model, &s.sfm_from_scan)
+        .initial;
+  };
+  const GbaTermCosts with_hits = initial(start.correspondences);
+  const GbaTermCosts without = initial(tracks);
+  EXPECT_NEAR(with_hits.reprojection, without.reprojection, 1e-9 * without.reprojection);
+  EXPECT_GT(with_hits.space(), without.space());
+}
+
+// The match's footprint weighs a term: terms made on coarse pixels (large footprints) that
+// disagree with the others by a few centimetres move the scan less than the same terms made on
+// fine pixels.
+TEST(GeneralizedBa, FootprintWeighsTheMatch) {
+  const Scene scene = MakeScene(13, 0.5, 0.002);
+  auto solve = [&](double footprint) {
+    Start start = Perturb(scene, 14);
+    for (SpaceCorrespondence& c : start.correspondences) {
+      if (c.scan == 1 && c.kind == SpaceTermKind::kAerial) {
+        c.point_in_scan += Eigen::Vector3d(0.04, 0.0, 0.0);  // aerial terms 4 cm off
+        c.footprint = footprint;
+      }
+    }
+    GeneralizedBaOptions options = TestOptions();
+    options.huber_delta = 1e6;  // least squares: the weights alone decide
+    RunGeneralizedBundleAdjustment(options, start.correspondences, &start.model,
+                                   &start.sfm_from_scan);
+    return Compare(scene, start.model, start.sfm_from_scan).scan1_origin;
+  };
+  const double fine_pixels = solve(0.0);
+  const double coarse_pixels = solve(0.1);  // sigma 10 cm where the others have 5 mm
+  EXPECT_GT(fine_pixels, 0.005);
+  EXPECT_LT(coarse_pixels, 0.2 * fine_pixels);
 }
 
 TEST(GeneralizedBa, SpaceResidualIsInvariantUnderShrinkingTheSfm) {

@@ -26,6 +26,7 @@ ScanMatches SampleMatches() {
   c.source = SfmPointSource::kTrack;
   c.point3D_id = 99;
   c.range = 2.29128784747792;
+  c.footprint = 0.0119;
   m.correspondences.push_back(c);
   c.kind = CorrespondenceKind::kAerial;
   c.view = "aerial_0";
@@ -66,10 +67,11 @@ TEST(Correspondences, MatchesRoundTrip) {
     EXPECT_EQ(a.source, b.source);
     EXPECT_EQ(a.point3D_id, b.point3D_id);
     EXPECT_EQ(a.range, b.range);  // JSON keeps doubles exactly
+    EXPECT_EQ(a.footprint, b.footprint);
   }
   // The file spells the enums as docs/workspace.md does.
   const nlohmann::json j = ReadJsonFile(dir.File("m.json"));
-  EXPECT_EQ(j["format"], "scanmerge-matches-1");
+  EXPECT_EQ(j["format"], "scanmerge-matches-2");
   EXPECT_EQ(j["correspondences"][0]["kind"], "ground");
   EXPECT_EQ(j["correspondences"][1]["source"], "mesh");
 }
@@ -111,6 +113,8 @@ TEST(Correspondences, MatchesReaderNamesTheKey) {
                      "correspondences[1].point3D_id");
   ExpectMatchesError([](nlohmann::json& j) { j["correspondences"][1]["range"] = -0.5; },
                      "correspondences[1].range");
+  ExpectMatchesError([](nlohmann::json& j) { j["correspondences"][0].erase("footprint"); },
+                     "correspondences[0].footprint");
   ExpectMatchesError([](nlohmann::json& j) { j["correspondences"] = 3; }, "correspondences");
 }
 

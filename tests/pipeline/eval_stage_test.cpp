@@ -341,6 +341,33 @@ TEST_F(EvalStageTest, MergingAccuracyKnownAnswers) {
   EXPECT_THROW(ComputeMergingAccuracy(fine, {{"C", Exact(world_from_a_)}}, truth), Error);
 }
 
+// The first pairs / 2 candidates of each side that a scan saw, in candidate order.
+TEST(SelectReferencePairs, TakesTheFirstSeenOfEachSide) {
+  EvalTruth truth;
+  const bool indoor[] = {false, false, true, false, true, true, false};
+  for (uint64_t i = 0; i < 7; ++i) {
+    truth.reference_pairs.push_back({i, Eigen::Vector3d::Constant(i), indoor[i]});
+  }
+  PairVisibility visibility = {{"A", {1, 0, 0, 0, 1, 0, 1}}, {"B", {0, 0, 1, 1, 0, 1, 0}}};
+  SelectReferencePairs(4, &truth, &visibility);
+  // Outdoor: 0 (A), 1 unseen, 3 (B); indoor: 2 (B), 4 (A); 5 and 6 beyond the two per side.
+  std::vector<uint64_t> ids;
+  for (const ReferencePair& pair : truth.reference_pairs) ids.push_back(pair.point3D_id);
+  EXPECT_EQ(ids, (std::vector<uint64_t>{0, 2, 3, 4}));
+  EXPECT_EQ(visibility.at("A"), (std::vector<uint8_t>{1, 0, 0, 1}));
+  EXPECT_EQ(visibility.at("B"), (std::vector<uint8_t>{0, 1, 1, 0}));
+  // An odd count gives the extra pair to the outdoor side, as the paper's 20 + 20 would.
+  EvalTruth again;
+  for (uint64_t i = 0; i < 7; ++i) {
+    again.reference_pairs.push_back({i, Eigen::Vector3d::Constant(i), indoor[i]});
+  }
+  PairVisibility all = {{"A", std::vector<uint8_t>(7, 1)}};
+  SelectReferencePairs(3, &again, &all);
+  ids.clear();
+  for (const ReferencePair& pair : again.reference_pairs) ids.push_back(pair.point3D_id);
+  EXPECT_EQ(ids, (std::vector<uint64_t>{0, 1, 2}));
+}
+
 TEST_F(EvalStageTest, PoseErrorsAfterTheBestSimilarity) {
   const Workspace workspace(root_);
   const EvalTruth truth = LoadEvalTruth(workspace);

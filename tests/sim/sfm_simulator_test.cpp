@@ -109,11 +109,13 @@ SfmSimulatorOptions Options() {
   return options;
 }
 
-// Drift off, verification with the true points, noise independent of the keypoint size.
+// Drift off, verification with the true points, noise independent of the keypoint size, and the
+// poses as given (no bundle adjustment), so that every point's error has a known bound.
 SfmSimulatorOptions Truthful() {
   SfmSimulatorOptions options = Options();
   options.keep_wrong_matches = false;
   options.noise_scales_with_feature_size = false;
+  options.bundle_adjust = false;
   return options;
 }
 
@@ -187,8 +189,8 @@ TEST(SfmSimulator, WithoutDriftNoiseIsThePixelNoiseAndPointsAreTrue) {
   std::sort(errors.begin(), errors.end());
   EXPECT_LT(errors[errors.size() / 2], 0.02);
 
-  // The images keep their SfM poses, and every 2D point of a track is where its truth projects,
-  // give or take the pixel noise.
+  // Without the bundle adjustment the images keep their SfM poses, and every 2D point of a track is
+  // where its truth projects, give or take the pixel noise.
   for (size_t k = 0; k < Walls().views.size(); ++k) {
     const geom::Image* image = result.model.images.Find(static_cast<uint32_t>(k + 1));
     ASSERT_NE(image, nullptr);
@@ -207,6 +209,35 @@ TEST(SfmSimulator, WithoutDriftNoiseIsThePixelNoiseAndPointsAreTrue) {
       ASSERT_LT((image->points2D[element.point2D_idx].xy - xy).norm(), 6.0 * options.pixel_noise);
     }
   }
+}
+
+TEST(SfmSimulator, BundleAdjustmentFitsTheObservationsWithTheSameTracks) {
+  SfmSimulatorOptions options = Options();
+  options.bundle_adjust = false;
+  const SfmResult before = Simulate(options, NoDrift());
+  options.bundle_adjust = true;
+  const SfmResult after = Simulate(options, NoDrift());
+  ASSERT_EQ(after.model.points3D.size(), before.model.points3D.size());
+  auto point = after.model.points3D.begin();
+  for (const geom::Point3D& p : before.model.points3D) {
+    ASSERT_EQ(point->point3D_id, p.point3D_id);
+    EXPECT_EQ(point->track.size(), p.track.size());
+    ++point;
+  }
+  // The optimum fits the noisy and wrong observations better than the poses they were made from,
+  // by moving the poses within their priors (5 cm, 0.2 deg).
+  EXPECT_LT(after.model.MeanReprojectionError(), before.model.MeanReprojectionError());
+  double moved = 0.0;
+  for (const geom::Image& image : after.model.images) {
+    const geom::Image* given = before.model.images.Find(image.image_id);
+    ASSERT_NE(given, nullptr);
+    EXPECT_LT(geom::AngleBetween(image.cam_from_world.rotation, given->cam_from_world.rotation),
+              0.5 * M_PI / 180);
+    const double d = (image.cam_from_world.Origin() - given->cam_from_world.Origin()).norm();
+    EXPECT_LT(d, 0.1);
+    moved = std::max(moved, d);
+  }
+  EXPECT_GT(moved, 0.0);
 }
 
 TEST(SfmSimulator, PlainWallGetsFarFewerPointsThanBrick) {

@@ -18,6 +18,31 @@ namespace {
 
 namespace fs = std::filesystem;
 
+// A grid of points on the plane z = 0 (5 cm apart), one 3 cm above it, one 5 mm above it and one
+// alone: only those on the surface pass, and the lone one (no 10 neighbours within 0.5) does not.
+TEST(OnSfmSurface, KeepsPointsOnTheSurfaceTheirNeighboursMake) {
+  geom::Reconstruction model;
+  uint64_t id = 1;
+  auto add = [&](const Eigen::Vector3d& xyz) {
+    geom::Point3D p;
+    p.point3D_id = id;
+    p.xyz = xyz;
+    model.points3D.Add(id++, p);
+  };
+  for (int y = 0; y < 10; ++y) {
+    for (int x = 0; x < 10; ++x) add(Eigen::Vector3d(0.05 * x, 0.05 * y, 0.0));
+  }
+  add(Eigen::Vector3d(0.226, 0.224, 0.03));
+  add(Eigen::Vector3d(0.276, 0.224, 0.005));
+  add(Eigen::Vector3d(5.0, 5.0, 0.0));
+  const std::vector<uint8_t> on = OnSfmSurface(model, 0.01);
+  ASSERT_EQ(on.size(), 103u);
+  for (size_t i = 0; i < 100; ++i) EXPECT_EQ(on[i], 1) << i;
+  EXPECT_EQ(on[100], 0);
+  EXPECT_EQ(on[101], 1);
+  EXPECT_EQ(on[102], 0);
+}
+
 WorldOptions TinyOptions() {
   WorldOptions options;
   options.scale = "tiny";
