@@ -6,6 +6,7 @@
 
 #include "geom/atomic_file.h"
 #include "geom/error.h"
+#include "geom/json.h"
 
 namespace scanmerge::pipeline {
 namespace {
@@ -28,33 +29,6 @@ std::string FindNonFinite(const nlohmann::json& value, const std::string& where)
   }
   return "";
 }
-
-// Where the parser gave up, for the errors nlohmann reports without a position (out_of_range: a
-// number beyond a double, such as 1e999): a second, SAX-only pass records it.
-class ErrorPosition : public nlohmann::json_sax<nlohmann::json> {
- public:
-  bool null() override { return true; }
-  bool boolean(bool) override { return true; }
-  bool number_integer(number_integer_t) override { return true; }
-  bool number_unsigned(number_unsigned_t) override { return true; }
-  bool number_float(number_float_t, const string_t&) override { return true; }
-  bool string(string_t&) override { return true; }
-  bool binary(binary_t&) override { return true; }
-  bool start_object(std::size_t) override { return true; }
-  bool key(string_t&) override { return true; }
-  bool end_object() override { return true; }
-  bool start_array(std::size_t) override { return true; }
-  bool end_array() override { return true; }
-  bool parse_error(std::size_t position, const std::string&,
-                   const nlohmann::detail::exception&) override {
-    position_ = position;
-    return false;
-  }
-  std::size_t position() const { return position_; }
-
- private:
-  std::size_t position_ = 0;
-};
 
 Eigen::VectorXd NumberArray(const nlohmann::json& value, size_t size, const std::string& file,
                             const std::string& where) {
@@ -88,16 +62,7 @@ nlohmann::json ReadJsonFile(const std::filesystem::path& path) {
   if (!in) throw Error(path.string(), "", "cannot open");
   std::stringstream buffer;
   buffer << in.rdbuf();
-  const std::string text = buffer.str();
-  try {
-    return nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw Error::AtByte(path.string(), e.byte, "malformed JSON");
-  } catch (const nlohmann::json::out_of_range&) {
-    ErrorPosition sax;
-    nlohmann::json::sax_parse(text, &sax);
-    throw Error::AtByte(path.string(), sax.position(), "a number beyond the range of a double");
-  }
+  return geom::ParseJson(buffer.str(), path.string());
 }
 
 void WriteJsonFile(const std::filesystem::path& path, const nlohmann::json& value) {

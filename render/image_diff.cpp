@@ -13,6 +13,7 @@
 
 #include "geom/atomic_file.h"
 #include "geom/error.h"
+#include "geom/json.h"
 #include "render/image_io.h"
 
 namespace scanmerge::render {
@@ -201,12 +202,7 @@ ImageTolerance ReadTolerance(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error(file, "", "cannot open the tolerance file");
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  nlohmann::json json;
-  try {
-    json = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
-    throw Error::AtByte(file, e.byte, "malformed JSON");
-  }
+  const nlohmann::json json = geom::ParseJson(text, file);
   if (!json.is_object()) throw Error(file, "", "expected a JSON object");
   auto member = [&](const char* key) -> const nlohmann::json* {
     auto it = json.find(key);

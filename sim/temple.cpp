@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "geom/error.h"
+#include "geom/json.h"
 #include "geom/mix64.h"
 
 namespace scanmerge::sim {
@@ -1179,12 +1180,7 @@ TempleRecipe LoadTempleRecipe(const std::filesystem::path& file, const std::stri
   if (!in) throw Error(name, "", "cannot open the recipe file");
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   if (in.bad()) throw Error(name, "", "cannot read the recipe file");
-  json root;
-  try {
-    root = json::parse(text);
-  } catch (const json::parse_error& e) {
-    throw Error::AtByte(name, e.byte, std::string("expected JSON: ") + e.what());
-  }
+  const json root = geom::ParseJson(text, name);
   const RecipeReader reader(name);
   if (!root.is_object()) reader.Fail("", "expected a JSON object at the top");
   reader.OnlyKeys(root, "", {"format", "scales"});

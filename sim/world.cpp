@@ -16,6 +16,7 @@
 #include "geom/atomic_file.h"
 #include "geom/colmap_io.h"
 #include "geom/error.h"
+#include "geom/json.h"
 #include "geom/kdtree.h"
 #include "geom/ply.h"
 #include "geom/progress.h"
@@ -41,13 +42,10 @@ json ToJson(const geom::Rigid3& pose) {
 json ToJson(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
 
 json ReadJson(const fs::path& path) {
-  std::ifstream in(path);
+  std::ifstream in(path, std::ios::binary);
   if (!in) throw Error(path.string(), "", "cannot open");
-  try {
-    return json::parse(in);
-  } catch (const json::parse_error& e) {
-    throw Error(path.string(), "byte " + std::to_string(e.byte), "malformed JSON");
-  }
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  return geom::ParseJson(text, path.string());
 }
 
 struct CaptureRecipe {

@@ -184,7 +184,9 @@ TEST(TempleRecipe, SunAzimuthIsACompassBearing) {
 }
 
 TEST(TempleRecipe, BadFilesThrowNamingThePlace) {
-  ExpectRecipeError(Replace(kRecipe, "\"steles\": 0,", "\"steles\": 0"), "byte", "expected JSON");
+  ExpectRecipeError(Replace(kRecipe, "\"steles\": 0,", "\"steles\": 0"), "byte", "malformed JSON");
+  ExpectRecipeError(Replace(kRecipe, "\"steles\": 0,", "\"steles\": 1e999,"), "byte",
+                    "beyond the range of a double");
   ExpectRecipeError(kRecipe, "/scales", "no scale \"huge\"; the file has: t", "huge");
   ExpectRecipeError(Replace(kRecipe, "scanmerge temple recipe 1", "something else"), "/format",
                     "expected");
