@@ -4,9 +4,11 @@
 #include <cmath>
 #include <cstdio>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <random>
 #include <set>
+#include <string>
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
