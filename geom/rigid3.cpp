@@ -16,6 +16,23 @@ Rigid3 Rigid3::Inverse() const {
   return Rigid3(r_inv, -(r_inv * translation));
 }
 
+Rigid3 CamFromAxes(const Eigen::Vector3d& centre, const Eigen::Vector3d& right,
+                   const Eigen::Vector3d& down, const Eigen::Vector3d& forward) {
+  Eigen::Matrix3d world_from_cam;
+  world_from_cam << right, down, forward;
+  const Eigen::Quaterniond r(world_from_cam.transpose());
+  return Rigid3(r, -(r * centre));
+}
+
+Rigid3 LookAt(const Eigen::Vector3d& centre, const Eigen::Vector3d& target,
+              const Eigen::Vector3d& up) {
+  const Eigen::Vector3d forward = (target - centre).normalized();
+  Eigen::Vector3d right = forward.cross(up);
+  if (right.norm() < 1e-6) right = forward.cross(Eigen::Vector3d::UnitY());
+  right.normalize();
+  return CamFromAxes(centre, right, forward.cross(right), forward);
+}
+
 Matrix3x4d Rigid3::ToMatrix3x4() const {
   Matrix3x4d m;
   m.leftCols<3>() = rotation.toRotationMatrix();

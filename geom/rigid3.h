@@ -32,6 +32,16 @@ struct Rigid3 {
   Eigen::Vector3d Origin() const { return Inverse().translation; }
 };
 
+// cam_from_world for a camera at `centre` whose image x (right), y (down) and z (forward) axes
+// point along the given world directions (orthonormal, right-handed).
+Rigid3 CamFromAxes(const Eigen::Vector3d& centre, const Eigen::Vector3d& right,
+                   const Eigen::Vector3d& down, const Eigen::Vector3d& forward);
+// cam_from_world for a camera at `centre` looking at `target`, image y (down) as close to -up as
+// possible; for a view along `up` itself, world +Y is taken as up (so a nadir image has north at
+// its top).
+Rigid3 LookAt(const Eigen::Vector3d& centre, const Eigen::Vector3d& target,
+              const Eigen::Vector3d& up = Eigen::Vector3d::UnitZ());
+
 struct Sim3 {
   double scale = 1.0;
   Eigen::Quaterniond rotation = Eigen::Quaterniond::Identity();

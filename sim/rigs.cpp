@@ -15,14 +15,6 @@ int StepCount(double min, double max, double step) {
   return static_cast<int>(std::floor((max - min) / step + 1e-9)) + 1;
 }
 
-geom::Rigid3 FromAxes(const Eigen::Vector3d& centre, const Eigen::Vector3d& right,
-                      const Eigen::Vector3d& down, const Eigen::Vector3d& forward) {
-  Eigen::Matrix3d world_from_cam;
-  world_from_cam << right, down, forward;
-  const Eigen::Quaterniond r(world_from_cam.transpose());
-  return geom::Rigid3(r, -(r * centre));
-}
-
 // Positions 0..n-1 spread over [lo, hi] with at most `spacing` between them, centred.
 std::vector<double> Spread(double lo, double hi, double spacing) {
   const int n = std::max(1, static_cast<int>(std::ceil((hi - lo) / spacing)) + 1);
@@ -61,16 +53,7 @@ geom::Rigid3 LookFromYawPitch(const Eigen::Vector3d& centre, double yaw, double 
   const Eigen::Vector3d forward(std::cos(pitch) * std::cos(yaw), std::cos(pitch) * std::sin(yaw),
                                 std::sin(pitch));
   const Eigen::Vector3d right = Eigen::Vector3d(std::sin(yaw), -std::cos(yaw), 0.0);
-  return FromAxes(centre, right, forward.cross(right), forward);
-}
-
-geom::Rigid3 LookAt(const Eigen::Vector3d& centre, const Eigen::Vector3d& target,
-                    const Eigen::Vector3d& up) {
-  const Eigen::Vector3d forward = (target - centre).normalized();
-  Eigen::Vector3d right = forward.cross(up);
-  if (right.norm() < 1e-6) right = forward.cross(Eigen::Vector3d::UnitY());
-  right.normalize();
-  return FromAxes(centre, right, forward.cross(right), forward);
+  return geom::CamFromAxes(centre, right, forward.cross(right), forward);
 }
 
 std::vector<CapturedView> GroundStationViews(const GroundStation& station,
@@ -134,7 +117,7 @@ std::vector<CapturedView> AerialViews(const Eigen::Vector2d& site_min,
         view.camera = camera;
         const Eigen::Vector3d centre(position.x(), position.y(), ground_z + h);
         view.cam_from_world =
-            LookAt(centre, Eigen::Vector3d(footprint.x(), footprint.y(), ground_z));
+            geom::LookAt(centre, Eigen::Vector3d(footprint.x(), footprint.y(), ground_z));
         view.aerial = true;
         view.flight_path = path;
         views.push_back(std::move(view));

@@ -64,11 +64,6 @@ geom::Camera CameraFromLens(uint32_t camera_id, int width, int height, double fo
 // cam_from_world for a camera at `centre` looking along yaw (about +Z, from +X towards +Y) and
 // pitch (up positive), with no roll: image x to the right of the view, image y towards the ground.
 geom::Rigid3 LookFromYawPitch(const Eigen::Vector3d& centre, double yaw, double pitch);
-// cam_from_world for a camera at `centre` looking at `target`, image y (down) as close to -up as
-// possible; for a view along `up` itself, world +Y is taken as up (so a nadir image has north at
-// its top).
-geom::Rigid3 LookAt(const Eigen::Vector3d& centre, const Eigen::Vector3d& target,
-                    const Eigen::Vector3d& up = Eigen::Vector3d::UnitZ());
 
 // The 45 views of a ground station, named "g<station>_p<pitch idx>_y<yaw idx>.png".
 std::vector<CapturedView> GroundStationViews(const GroundStation& station,

@@ -386,11 +386,11 @@ WorldSummary SimulateWorkspace(const WorldOptions& options, const fs::path& work
     add(indoor, indoor_ids, true, options.reference_candidates / 2);
     WriteText(truth / "reference_pairs.json", pairs.dump(1) + "\n");
   }
+  const geom::SurfaceSamplerOptions gt_sampling =
+      GroundTruthSampling(world.gt_spacing, options.seed);
   {
     // The dense ground truth is only counted here: eval streams it from the mesh.
-    summary.num_gt_points =
-        geom::SurfaceSampler(scene.mesh, GroundTruthSampling(world.gt_spacing, options.seed))
-            .NumSamples();
+    summary.num_gt_points = geom::SurfaceSampler(scene.mesh, gt_sampling).NumSamples();
     const geom::PointCloud preview = SampleSurface(scene, world.gt_preview_spacing, options.seed);
     summary.num_gt_preview_points = preview.size();
     geom::PlyWriteOptions ply;
@@ -401,36 +401,35 @@ WorldSummary SimulateWorkspace(const WorldOptions& options, const fs::path& work
     geom::WritePly((truth / "gt_preview.ply").string(), preview, {}, ply);
   }
   const SfmSummary& s = summary.sfm;
-  const json world_json = {
-      {"format", "scanmerge-world-1"},
-      {"scene", options.scene},
-      {"scale", options.scale},
-      {"seed", options.seed},
-      {"max_stations", options.max_stations},
-      {"aerial", options.aerial},
-      {"triangles", summary.num_triangles},
-      {"ground_stations", summary.num_ground_stations},
-      {"indoor_stations", summary.num_indoor_stations},
-      {"images", summary.num_images},
-      {"gt_spacing", world.gt_spacing},
-      {"gt_seed", GroundTruthSampling(world.gt_spacing, options.seed).seed},
-      {"gt_patch_size", GroundTruthSampling(world.gt_spacing, options.seed).patch_size},
-      {"gt_points", summary.num_gt_points},
-      {"gt_preview",
-       {{"file", "gt_preview.ply"},
-        {"spacing", world.gt_preview_spacing},
-        {"points", summary.num_gt_preview_points}}},
-      {"reference_radius", world.reference_radius},
-      {"sfm",
-       {{"features", s.num_features},
-        {"pairs", s.num_pairs},
-        {"matches", s.num_matches},
-        {"verified", s.num_verified},
-        {"wrong_verified", s.num_wrong_verified},
-        {"points", s.num_points},
-        {"observations", s.num_observations},
-        {"mean_track_length", s.mean_track_length},
-        {"noise_estimate_px", s.noise_estimate}}}};
+  const json world_json = {{"format", "scanmerge-world-1"},
+                           {"scene", options.scene},
+                           {"scale", options.scale},
+                           {"seed", options.seed},
+                           {"max_stations", options.max_stations},
+                           {"aerial", options.aerial},
+                           {"triangles", summary.num_triangles},
+                           {"ground_stations", summary.num_ground_stations},
+                           {"indoor_stations", summary.num_indoor_stations},
+                           {"images", summary.num_images},
+                           {"gt_spacing", world.gt_spacing},
+                           {"gt_seed", gt_sampling.seed},
+                           {"gt_patch_size", gt_sampling.patch_size},
+                           {"gt_points", summary.num_gt_points},
+                           {"gt_preview",
+                            {{"file", "gt_preview.ply"},
+                             {"spacing", world.gt_preview_spacing},
+                             {"points", summary.num_gt_preview_points}}},
+                           {"reference_radius", world.reference_radius},
+                           {"sfm",
+                            {{"features", s.num_features},
+                             {"pairs", s.num_pairs},
+                             {"matches", s.num_matches},
+                             {"verified", s.num_verified},
+                             {"wrong_verified", s.num_wrong_verified},
+                             {"points", s.num_points},
+                             {"observations", s.num_observations},
+                             {"mean_track_length", s.mean_track_length},
+                             {"noise_estimate_px", s.noise_estimate}}}};
   WriteText(truth / "world.json", world_json.dump(2) + "\n");
 
   for (const char* folder : {"images", "sparse", "truth"})

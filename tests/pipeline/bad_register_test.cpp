@@ -50,16 +50,11 @@ void WriteWorkspace(const fs::path& root) {
   for (uint32_t j = 0; j < 12; ++j) {
     const double a = 2.0 * M_PI * j / 12.0;
     const Eigen::Vector3d centre(8.0 * std::cos(a), 8.0 * std::sin(a), 1.0);
-    const Eigen::Vector3d z = -centre.normalized();
-    const Eigen::Vector3d x = z.cross(Eigen::Vector3d::UnitZ()).normalized();
-    Eigen::Matrix3d world_from_cam;
-    world_from_cam << x, z.cross(x), z;
     geom::Image image;
     image.image_id = j + 1;
     image.camera_id = 1;
     image.name = "ring" + std::to_string(j) + ".png";
-    const Eigen::Quaterniond r(world_from_cam.transpose());
-    image.cam_from_world = geom::Rigid3(r, -(r * centre));
+    image.cam_from_world = geom::LookAt(centre, Eigen::Vector3d::Zero());
     for (geom::Point3D& p : model.points3D) {
       const Eigen::Vector3d in_cam = image.cam_from_world * p.xyz;
       const Eigen::Vector2d xy = camera.ImgFromCam(in_cam);

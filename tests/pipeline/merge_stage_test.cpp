@@ -51,16 +51,11 @@ TestWorkspace WriteWorkspace(const fs::path& root) {
   for (uint32_t j = 0; j < 16; ++j) {
     const double a = 2 * kPi * j / 16;
     const Eigen::Vector3d centre(14 * std::cos(a), 14 * std::sin(a), 2.5 + std::sin(2 * a));
-    const Eigen::Vector3d z = (Eigen::Vector3d(0, 0, 2) - centre).normalized();
-    const Eigen::Vector3d x = z.cross(Eigen::Vector3d::UnitZ()).normalized();
-    Eigen::Matrix3d world_from_cam;
-    world_from_cam << x, z.cross(x), z;
     geom::Image image;
     image.image_id = j + 1;
     image.camera_id = 1;
     image.name = "img" + std::to_string(j) + ".png";
-    const Eigen::Quaterniond r(world_from_cam.transpose());
-    image.cam_from_world = geom::Rigid3(r, -(r * centre));
+    image.cam_from_world = geom::LookAt(centre, Eigen::Vector3d(0, 0, 2));
     for (geom::Point3D& p : ws.truth.points3D) {
       const Eigen::Vector3d pc = image.cam_from_world * p.xyz;
       const Eigen::Vector2d xy = ws.truth.cameras.Find(1)->ImgFromCam(pc);

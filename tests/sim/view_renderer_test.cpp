@@ -93,7 +93,8 @@ TEST(ViewRenderer, PlaneDepthIsTheZDepthAtEveryPixel) {
 
   // Looking at the plane obliquely: depth changes by up to 6 mm per pixel, so half a pixel of
   // convention error is about 50 times the tolerance.
-  const CapturedView view = View(64, 48, 50.0, LookAt(Vector3d(-2, 0.3, -1), Vector3d(1, 0.5, 0)));
+  const CapturedView view =
+      View(64, 48, 50.0, geom::LookAt(Vector3d(-2, 0.3, -1), Vector3d(1, 0.5, 0)));
   const RenderedView out = renderer.Render(view, 1);
   ASSERT_EQ(out.depth.width, 64);
   ASSERT_EQ(out.depth.height, 48);
@@ -118,7 +119,7 @@ TEST(ViewRenderer, PlaneDepthIsTheZDepthAtEveryPixel) {
 
   // Facing it squarely from 3 m: 3 m everywhere.
   const Vector3d foot = n / std::sqrt(2.0);
-  const CapturedView front = View(40, 30, 30.0, LookAt(foot - 3.0 * n, foot));
+  const CapturedView front = View(40, 30, 30.0, geom::LookAt(foot - 3.0 * n, foot));
   const RenderedView square = renderer.Render(front, 1);
   for (float depth : square.depth.pixels) ASSERT_NEAR(depth, 3.0f, 3e-5f);
 }
@@ -137,7 +138,7 @@ TEST(ViewRenderer, UnitSphereDepthAndMisses) {
   const double d = 4.0;
   // Odd size: the centre pixel's ray is the optical axis, through the sphere's centre.
   const Vector3d eye = sphere.center + d * Vector3d(0.48, -0.6, 0.64);
-  const CapturedView view = View(101, 101, 100.0, LookAt(eye, sphere.center));
+  const CapturedView view = View(101, 101, 100.0, geom::LookAt(eye, sphere.center));
   const RenderedView out = renderer.Render(view, 1);
   EXPECT_GE(out.depth(50, 50), d - 1.0 - 1e-5);
   EXPECT_LE(out.depth(50, 50), d - 1.0 + 5e-4);
@@ -177,7 +178,7 @@ TEST(ViewRenderer, UnitSphereDepthAndMisses) {
 struct FacetedWall {
   World world;
   CapturedView view =
-      View(160, 120, 150.0, LookAt(Vector3d(-1.5, -4.0, 2.0), Vector3d(0.5, 0.0, 1.4)));
+      View(160, 120, 150.0, geom::LookAt(Vector3d(-1.5, -4.0, 2.0), Vector3d(0.5, 0.0, 1.4)));
 
   FacetedWall() {
     SceneBuilder builder(&world.scene);
@@ -272,7 +273,8 @@ struct ShadowScene {
 TEST(ViewRenderer, SunlitPlaneIsBrighterThanShadowedAndMatchesTheLightingModel) {
   ShadowScene s;
   const Lighting& light = s.world.scene.lighting;
-  const CapturedView view = View(120, 90, 100.0, LookAt(Vector3d(5, 2, 6), Vector3d(0, 2, 0)));
+  const CapturedView view =
+      View(120, 90, 100.0, geom::LookAt(Vector3d(5, 2, 6), Vector3d(0, 2, 0)));
   ViewRenderer renderer(s.world.scene, *s.world.caster, Noiseless());
   const RenderedView out = renderer.Render(view, 1);
   auto pixel_of = [&](const Vector3d& p) {
@@ -324,7 +326,7 @@ TEST(ViewRenderer, IndoorFacesAreDarkerAndTheIndoorExposureFollowsItsDefinition)
   EXPECT_FLOAT_EQ(renderer.Exposure(true),
                   options.outdoor_exposure * options.indoor_brightness / light.interior_level);
 
-  CapturedView view = View(120, 60, 60.0, LookAt(Vector3d(0, -3, 1), Vector3d(0, 0, 1)));
+  CapturedView view = View(120, 60, 60.0, geom::LookAt(Vector3d(0, -3, 1), Vector3d(0, 0, 1)));
   const RenderedView outdoor_camera = renderer.Render(view, 1);
   const Eigen::Vector2i left(30, 30), right(90, 30);
   ASSERT_LT(outdoor_camera.face_id(left.x(), left.y()), static_cast<int>(outdoor_faces));
@@ -347,7 +349,7 @@ TEST(ViewRenderer, IndoorFacesAreDarkerAndTheIndoorExposureFollowsItsDefinition)
   // face in shade at the outdoor exposure: still darker than the courtyard.
   view.indoor = true;
   const RenderedView indoor_camera = renderer.Render(view, 1);
-  CapturedView back = View(120, 60, 60.0, LookAt(Vector3d(0, 9, 1), Vector3d(0, 6, 1)));
+  CapturedView back = View(120, 60, 60.0, geom::LookAt(Vector3d(0, 9, 1), Vector3d(0, 6, 1)));
   const RenderedView shade = renderer.Render(back, 1);
   ExpectRgbNear(
       indoor_camera.rgb(right.x(), right.y()),
@@ -363,7 +365,7 @@ TEST(ViewRenderer, IndoorFacesAreDarkerAndTheIndoorExposureFollowsItsDefinition)
 // A textured wall for the noise tests.
 struct TexturedWall {
   World world;
-  CapturedView view = View(96, 64, 80.0, LookAt(Vector3d(0.3, -3, 1.2), Vector3d(0, 0, 1)));
+  CapturedView view = View(96, 64, 80.0, geom::LookAt(Vector3d(0.3, -3, 1.2), Vector3d(0, 0, 1)));
 
   explicit TexturedWall(int threads = 1) {
     SceneBuilder builder(&world.scene);
@@ -419,7 +421,8 @@ TEST(ViewRenderer, NoiseHasTheDocumentedSigma) {
   world.Commit();
   const ViewRenderOptions options;
   ViewRenderer renderer(world.scene, *world.caster, options);
-  const CapturedView view = View(200, 150, 150.0, LookAt(Vector3d(0, 0, 5), Vector3d(0.01, 0, 0)));
+  const CapturedView view =
+      View(200, 150, 150.0, geom::LookAt(Vector3d(0, 0, 5), Vector3d(0.01, 0, 0)));
   const RenderedView noisy = renderer.Render(view, 3);
   // Every pixel sees the same sunlit floor: one exposed value per channel.
   const Rgb value =
