@@ -1,6 +1,7 @@
 #include "pipeline/match_stage.h"
 
 #include <algorithm>
+#include <array>
 #include <cctype>
 #include <chrono>
 #include <cmath>
@@ -15,6 +16,7 @@
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
+#include <Eigen/Eigenvalues>
 
 #include "geom/colmap_io.h"
 #include "geom/error.h"
@@ -208,7 +210,7 @@ PairResult MatchPair(const PairTask& task, const FeatureSet& synthetic,
     c.xy_synthetic = xy_s;
     c.xy_captured = xy_c;
     c.laser_index = index;
-    c.point_in_scan = SurfaceAtFeature(*task.view, view_images, xy_s);
+    c.point_in_scan = SurfaceAtFeature(*task.view, view_images, scan.points.xyz, xy_s);
     c.range = (c.point_in_scan - scan.origin_in_scan).norm();
     const geom::Camera& view_camera = task.view->camera;
     c.footprint = std::max(0.0, (task.view->cam_from_scan * c.point_in_scan).z()) /
@@ -264,25 +266,45 @@ std::string FigureName(const std::string& scan, const std::string& view, const s
 }  // namespace
 
 Eigen::Vector3d SurfaceAtFeature(const SynthView& view, const render::SplatOutput& images,
+                                 std::span<const Eigen::Vector3f> points_in_scan,
                                  const Eigen::Vector2d& xy) {
   const int px = static_cast<int>(std::floor(xy.x()));
   const int py = static_cast<int>(std::floor(xy.y()));
-  double depth = images.depth(px, py);
-  const int x0 = static_cast<int>(std::floor(xy.x() - 0.5));
-  const int y0 = static_cast<int>(std::floor(xy.y() - 0.5));
-  if (x0 >= 0 && y0 >= 0 && x0 + 1 < images.depth.width && y0 + 1 < images.depth.height) {
-    const double d00 = images.depth(x0, y0), d10 = images.depth(x0 + 1, y0);
-    const double d01 = images.depth(x0, y0 + 1), d11 = images.depth(x0 + 1, y0 + 1);
-    const bool real = images.mask(x0, y0) && images.mask(x0 + 1, y0) && images.mask(x0, y0 + 1) &&
-                      images.mask(x0 + 1, y0 + 1);
-    const double lo = std::min({d00, d10, d01, d11}), hi = std::max({d00, d10, d01, d11});
-    if (real && hi <= 1.02 * lo) {
-      const double fx = xy.x() - 0.5 - x0, fy = xy.y() - 0.5 - y0;
-      depth = (1 - fy) * ((1 - fx) * d00 + fx * d10) + fy * ((1 - fx) * d01 + fx * d11);
+  const Eigen::Vector3d ray = view.camera.CamFromImg(xy).homogeneous();
+  const double pixel_depth = images.depth(px, py);
+
+  // The plane of the winning laser points of the 3 x 3 real pixels around xy that lie within 2 %
+  // of its pixel's depth (one surface), met by xy's ray.
+  std::array<Eigen::Vector3d, 9> in_view;
+  int n = 0;
+  for (int y = py - 1; y <= py + 1; ++y) {
+    for (int x = px - 1; x <= px + 1; ++x) {
+      if (x < 0 || y < 0 || x >= images.depth.width || y >= images.depth.height) continue;
+      if (!images.mask(x, y) || std::abs(images.depth(x, y) - pixel_depth) > 0.02 * pixel_depth) {
+        continue;
+      }
+      const int32_t index = images.index(x, y);
+      if (index < 0 || static_cast<size_t>(index) >= points_in_scan.size()) continue;
+      in_view[n++] = view.cam_from_scan * points_in_scan[index].cast<double>();
     }
   }
-  const Eigen::Vector3d point_in_view = depth * view.camera.CamFromImg(xy).homogeneous();
-  return view.cam_from_scan.Inverse() * point_in_view;
+  if (n >= 5) {
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+    for (int i = 0; i < n; ++i) centroid += in_view[i];
+    centroid /= n;
+    Eigen::Matrix3d covariance = Eigen::Matrix3d::Zero();
+    for (int i = 0; i < n; ++i) {
+      covariance += (in_view[i] - centroid) * (in_view[i] - centroid).transpose();
+    }
+    const Eigen::Vector3d normal =
+        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(covariance).eigenvectors().col(0);
+    // A plane seen edge-on meets the ray anywhere (or nowhere: NaN), which the test rejects.
+    const double depth = normal.dot(centroid) / normal.dot(ray);
+    if (std::abs(depth - pixel_depth) <= 0.02 * pixel_depth) {
+      return view.cam_from_scan.Inverse() * (depth * ray);
+    }
+  }
+  return view.cam_from_scan.Inverse() * (pixel_depth * ray);
 }
 
 void MatchStageOptions::Check() const {
