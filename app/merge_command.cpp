@@ -69,8 +69,9 @@ void RegisterMergeCommand(CLI::App& app, CommandRegistry* registry) {
     }
     std::printf("%s\n", result.summary.BriefReport().c_str());
     for (const pipeline::MergedScan& scan : result.scans) {
-      std::printf("  %s: %d ground + %d aerial, space rms %.4f -> %.4f m\n", scan.name.c_str(),
-                  scan.ground, scan.aerial, scan.space_rms_before, scan.space_rms_after);
+      std::printf("  %s: %d ground + %d aerial, laser points reproject at %.2f -> %.2f px rms\n",
+                  scan.name.c_str(), scan.ground, scan.aerial, scan.laser_rms_px_before,
+                  scan.laser_rms_px_after);
     }
     for (const pipeline::LeftOutScan& scan : result.left_out) {
       std::printf("  %s: left out (%s)\n", scan.name.c_str(), scan.reason.c_str());

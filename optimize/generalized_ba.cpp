@@ -482,16 +482,15 @@ GeneralizedBaSummary RunGeneralizedBundleAdjustment(
   }
 
   const auto add_reprojection = [&](const geom::Image& image, const geom::Camera& camera,
-                                    const Eigen::Vector2d& xy, double* point) {
+                                    const Eigen::Vector2d& xy, double sigma_px, double* point) {
     const int station = station_of(image);
     const size_t i = image_index.at(image.image_id);
     if (station < 0) {
-      return problem.AddResidualBlock(
-          ReprojectionCost::Create(camera, xy, options.reprojection_sigma_px), reprojection_loss,
-          rotation_of(i), translation_of(i), point);
+      return problem.AddResidualBlock(ReprojectionCost::Create(camera, xy, sigma_px),
+                                      reprojection_loss, rotation_of(i), translation_of(i), point);
     }
     return problem.AddResidualBlock(
-        StationReprojectionCost::Create(camera, xy, options.reprojection_sigma_px,
+        StationReprojectionCost::Create(camera, xy, sigma_px,
                                         stations.offset_of_image.at(image.image_id)),
         reprojection_loss, rotation_of(i), center_of(station), point);
   };
@@ -526,7 +525,8 @@ GeneralizedBaSummary RunGeneralizedBundleAdjustment(
     }
     double* xyz = &point_params[3 * point_index.at(point.point3D_id)];
     for (const Observation& o : observations) {
-      reprojection_blocks.push_back(add_reprojection(*o.image, *o.camera, o.xy, xyz));
+      reprojection_blocks.push_back(
+          add_reprojection(*o.image, *o.camera, o.xy, options.reprojection_sigma_px, xyz));
       ++observations_per_image[o.image->image_id];
     }
     if (!problem.HasParameterBlock(xyz)) problem.AddParameterBlock(xyz, 3);
@@ -567,16 +567,25 @@ GeneralizedBaSummary RunGeneralizedBundleAdjustment(
       const Eigen::Vector3d initial = world_from_cam.translation + along * ray;
       point = &point_params[3 * next_mesh_point++];
       std::copy_n(initial.data(), 3, point);
-      reprojection_blocks.push_back(add_reprojection(*image, *camera, c.xy_captured, point));
+      // The match's uncertainty is in this observation: a synthetic pixel spans footprint * f / z
+      // captured pixels (about 3 for a ground image matched to its station's cube face).
+      const double match_px = options.space_sigma_match_px * c.footprint *
+                              (0.5 * (camera->FocalX() + camera->FocalY())) /
+                              (image->cam_from_world * laser).z();
+      reprojection_blocks.push_back(
+          add_reprojection(*image, *camera, c.xy_captured,
+                           std::hypot(options.reprojection_sigma_px, match_px), point));
       ++observations_per_image[image->image_id];
       point_blocks.push_back(point);
       ++summary.num_mesh_points;
     } else {
       point = &point_params[3 * point_index.at(c.point3D_id)];
     }
+    // A track point's term carries the match's uncertainty too; a mesh hit's is in its observation.
     const double laser_sigma = options.space_sigma_base + options.space_sigma_per_metre * c.range;
-    const double match_sigma = options.space_sigma_match_px * c.footprint;
-    const double sigma = std::sqrt(laser_sigma * laser_sigma + match_sigma * match_sigma);
+    const double match_sigma =
+        c.point3D_id == geom::kInvalidPoint3DId ? 0.0 : options.space_sigma_match_px * c.footprint;
+    const double sigma = std::hypot(laser_sigma, match_sigma);
     const ceres::ResidualBlockId id = problem.AddResidualBlock(
         SpaceCost::Create(c.point_in_scan, sigma), space_loss, scan_rotation(c.scan),
         scan_translation(c.scan), scale_of(c.scan), point);

@@ -31,7 +31,7 @@
 // Correspondences whose SfM side is a mesh hit (no SfM point) get a new point with the single
 // observation of the captured image plus the space term: the match says that this pixel of image j
 // sees that laser point, which constrains camera j against the scan (2 + 3 equations for 3
-// unknowns). Holding the mesh hit fixed instead would tie the scan to the mesh, which is built from
+// unknowns). The observation's sigma includes the match's (see space_sigma_match_px). Holding the mesh hit fixed instead would tie the scan to the mesh, which is built from
 // the very SfM points being corrected. The new point starts on the captured pixel's ray at the foot
 // of the laser point under the scan's initial similarity, not at the mesh hit: where the SfM is
 // sparse the mesh is metres off, and a start there drags the scan after it. The new points are not
@@ -82,10 +82,13 @@ struct GeneralizedBaOptions {
   double huber_delta = 2.0;
   // Sigma of an image observation in pixels (COLMAP models carry no feature scale).
   double reprojection_sigma_px = 1.0;
-  // Sigma of a laser correspondence in metres: sqrt((a + b * range)^2 + (m * footprint)^2), the
-  // laser point's own noise and that of the match, m pixels of the synthetic view where it was
-  // made. The match dominates: a pixel of a 384-pixel cube face spans 5 cm at 10 m, one of an
-  // aerial view 10 cm or more, where the laser's a + b * range is 2 cm.
+  // Sigma of a laser correspondence: the laser point's own noise a + b * range (metres) and that
+  // of the match, m pixels of the synthetic view where it was made. A track point's space term
+  // takes both, sqrt((a + b * range)^2 + (m * footprint)^2); a mesh hit's space term takes the
+  // laser's alone and its observation the match's, sqrt(sigma_px^2 + (m * footprint * f / z)^2)
+  // pixels, since that is where a match errs: in the image, not along the ray. The match
+  // dominates: a pixel of a 384-pixel cube face spans 5 cm at 10 m (3 pixels of a ground image),
+  // one of an aerial view 10 cm or more, where the laser's a + b * range is 2 cm.
   double space_sigma_base = 0.01;
   double space_sigma_per_metre = 0.001;
   double space_sigma_match_px = 1.0;

@@ -23,7 +23,7 @@ std::string CorrespondenceKey(size_t index, const char* member) {
 
 // The inlier correspondences of one registered scan, as solver terms for scan `scan_index`.
 // A track point counts as the laser point's SfM side only within max_track_distance of it under
-// the coarse pose (MergeOptions).
+// the coarse pose (MergeOptions; 0: never).
 std::vector<optimize::SpaceCorrespondence> InlierTerms(const MergeInputs::Scan& scan,
                                                        int scan_index,
                                                        const geom::Reconstruction& model,
@@ -36,7 +36,7 @@ std::vector<optimize::SpaceCorrespondence> InlierTerms(const MergeInputs::Scan& 
       term.kind = kind;
       term.scan = scan_index;
       term.point3D_id = geom::kInvalidPoint3DId;
-      if (c.source == SfmPointSource::kTrack) {
+      if (c.source == SfmPointSource::kTrack && max_track_distance > 0.0) {
         const geom::Point3D* point = model.points3D.Find(static_cast<uint64_t>(c.point3D_id));
         if (point != nullptr && (scan.coarse.sfm_from_scan * c.point_in_scan - point->xyz).norm() <=
                                     max_track_distance) {
@@ -57,20 +57,16 @@ std::vector<optimize::SpaceCorrespondence> InlierTerms(const MergeInputs::Scan& 
   return terms;
 }
 
-Eigen::Vector3d SfmSide(const optimize::SpaceCorrespondence& term,
-                        const geom::Reconstruction& model) {
-  return term.point3D_id == geom::kInvalidPoint3DId ? term.point_in_sfm
-                                                    : model.points3D.Find(term.point3D_id)->xyz;
-}
-
-double SpaceRms(const std::vector<optimize::SpaceCorrespondence>& terms,
-                const geom::Reconstruction& model, const geom::Sim3& sfm_from_scan) {
+double LaserReprojectionRms(const std::vector<optimize::SpaceCorrespondence>& terms,
+                            const geom::Reconstruction& model, const geom::Sim3& sfm_from_scan) {
   double sum = 0.0;
   int n = 0;
   for (const optimize::SpaceCorrespondence& term : terms) {
-    if (term.point3D_id == geom::kInvalidPoint3DId) continue;
-    sum += optimize::SpaceResidual(sfm_from_scan, SfmSide(term, model), term.point_in_scan)
-               .squaredNorm();
+    const geom::Image& image = *model.images.Find(term.image_id);
+    const Eigen::Vector3d in_cam = image.cam_from_world * (sfm_from_scan * term.point_in_scan);
+    if (!(in_cam.z() > 0.0)) continue;
+    sum +=
+        (model.cameras.Find(image.camera_id)->ImgFromCam(in_cam) - term.xy_captured).squaredNorm();
     ++n;
   }
   return n == 0 ? 0.0 : std::sqrt(sum / n);
@@ -141,8 +137,9 @@ std::vector<MergedScan> Scans(const Registered& r, const geom::Reconstruction& b
     for (const optimize::SpaceCorrespondence& term : r.terms[i]) {
       ++(term.kind == optimize::SpaceTermKind::kGround ? s.ground : s.aerial);
     }
-    s.space_rms_before = SpaceRms(r.terms[i], before, r.scans[i]->coarse.sfm_from_scan);
-    s.space_rms_after = SpaceRms(r.terms[i], after, sfm_from_scan[i]);
+    s.laser_rms_px_before =
+        LaserReprojectionRms(r.terms[i], before, r.scans[i]->coarse.sfm_from_scan);
+    s.laser_rms_px_after = LaserReprojectionRms(r.terms[i], after, sfm_from_scan[i]);
     scans.push_back(s);
   }
   return scans;
@@ -197,8 +194,8 @@ void MergeOptions::Check() const {
     throw Error("", "merge options", e.what());
   }
   if (normal_neighbors < 3) throw Error("", "merge options", "normal_neighbors must be >= 3");
-  if (!(std::isfinite(max_track_distance) && max_track_distance > 0.0)) {
-    throw Error("", "merge options", "max_track_distance must be finite and > 0");
+  if (!(std::isfinite(max_track_distance) && max_track_distance >= 0.0)) {
+    throw Error("", "merge options", "max_track_distance must be finite and >= 0");
   }
 }
 
@@ -426,14 +423,14 @@ nlohmann::json MergeReportToJson(const MergeResult& result, const MergeOptions& 
     scans.push_back({{"name", scan.name},
                      {"ground", scan.ground},
                      {"aerial", scan.aerial},
-                     {"space_rms_before", scan.space_rms_before},
-                     {"space_rms_after", scan.space_rms_after}});
+                     {"laser_rms_px_before", scan.laser_rms_px_before},
+                     {"laser_rms_px_after", scan.laser_rms_px_after}});
   }
   nlohmann::json left_out = nlohmann::json::array();
   for (const LeftOutScan& scan : result.left_out) {
     left_out.push_back({{"name", scan.name}, {"reason", scan.reason}});
   }
-  return {{"format", "scanmerge-merge-report-1"},
+  return {{"format", "scanmerge-merge-report-2"},
           {"omega", s.omega},
           {"omega_automatic", options.solver.omega < 0.0},
           {"initial_cost_ratio", s.initial_cost_ratio},

@@ -36,16 +36,21 @@ struct MergeOptions {
   // The ICP baselines; distances in metres in the scan frame.
   optimize::IcpOptions icp;
   int normal_neighbors = 12;  // point-to-plane: neighbours per scan normal
-  // A track correspondence whose SfM point lies farther than this (SfM units) from its laser point
-  // under the coarse pose ties only the pixel to the laser point, as a mesh hit does, not the
-  // track point: registration accepts a correspondence on its pixel, and a laser point on the same
-  // ray at another depth (an edge in front of a wall) or a track point triangulated on a short
-  // baseline would otherwise drag that SfM point along its ray (86 cm on the small world). The
-  // paper's RANSAC threshold.
-  double max_track_distance = 0.1;
+  // A track correspondence ties its SfM point to the laser point (the paper's E_S between X_k and
+  // the laser point) only when the point lies within this distance (SfM units) of it under the
+  // coarse pose; otherwise, and by default (0: never), only its pixel is tied to the laser point,
+  // as a mesh hit's is. The match stage finds a track point by proximity, the SfM feature within
+  // 2 px of the matched keypoint, which was detected on the image brought to the synthetic view's
+  // scale: a neighbouring feature, not the same one. On the small world the true surface points of
+  // tied pairs lie 66 mm apart (median), 18 of 103 tracks are wrong matches, and with omega in the
+  // hundreds the ties pulled the shared scale 0.2 % too large even with perfect matches (0.98209
+  // for 0.98; untied 0.98024); untied, the SfM points near a scan end 17.3 mm from their true
+  // places (median) instead of 20.1, on seed 2 27.3 instead of 46.9. A positive value suits
+  // matches made on the SfM's own keypoints; 0.1 is the paper's RANSAC threshold.
+  double max_track_distance = 0.0;
 
   // Throws scanmerge::Error (naming the option) when solver.Check() or icp.Check() fails,
-  // normal_neighbors < 3 or max_track_distance is not positive.
+  // normal_neighbors < 3 or max_track_distance is negative or not finite.
   void Check() const;
   // Everything that changes the output, for the manifest.
   nlohmann::json ToJson() const;
@@ -56,10 +61,11 @@ struct MergedScan {
   geom::Sim3 sfm_from_scan;  // x_sfm = s R x_scan + t
   int ground = 0;            // inlier correspondences used, by kind
   int aerial = 0;
-  // RMS of the space residuals over the track correspondences, metres in the scan frame, before
-  // and after (equal for the coarse baseline).
-  double space_rms_before = 0.0;
-  double space_rms_after = 0.0;
+  // RMS over the correspondences of the laser point's reprojection error in its captured image,
+  // pixels, under the coarse cameras and pose and under the merged ones (equal for the coarse
+  // baseline): how well the scan and the cameras agree, whatever the SfM side of a match.
+  double laser_rms_px_before = 0.0;
+  double laser_rms_px_after = 0.0;
 };
 
 struct LeftOutScan {

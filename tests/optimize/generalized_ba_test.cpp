@@ -282,6 +282,54 @@ TEST(GeneralizedBa, FootprintWeighsTheMatch) {
   EXPECT_LT(coarse_pixels, 0.2 * fine_pixels);
 }
 
+// A mesh hit's match errs in its image: the footprint widens the sigma of its observation (a
+// synthetic pixel spans footprint * f / z captured pixels), not that of its space term. Aerial
+// mesh hits whose pixels are 3 px off, among good ground ones, move the scan less when made on
+// coarse pixels, and the initial space cost does not change with the footprint.
+TEST(GeneralizedBa, FootprintWidensAMeshHitsObservation) {
+  const Scene scene = MakeScene(15, 0.5, 0.002);
+  auto start_with = [&](double footprint) {
+    Start start = Perturb(scene, 16);
+    for (SpaceCorrespondence& c : start.correspondences) {
+      if (c.scan != 1 || c.point3D_id == geom::kInvalidPoint3DId) continue;
+      // The pixel of the point's first observation alone, 3 px off.
+      const geom::Point3D& point = *scene.truth.points3D.Find(c.point3D_id);
+      const geom::Image& image = *scene.truth.images.Find(point.track.front().image_id);
+      c.image_id = image.image_id;
+      const bool biased = c.kind == SpaceTermKind::kAerial;
+      c.xy_captured = image.points2D[point.track.front().point2D_idx].xy +
+                      Eigen::Vector2d(biased ? 3.0 : 0.0, 0.0);
+      c.point_in_sfm = point.xyz;
+      c.point3D_id = geom::kInvalidPoint3DId;
+      c.footprint = biased ? footprint : 0.0;
+    }
+    return start;
+  };
+  GeneralizedBaOptions options = TestOptions();
+  options.huber_delta = 1e6;  // least squares: the weights alone decide
+  auto solve = [&](double footprint) {
+    Start start = start_with(footprint);
+    RunGeneralizedBundleAdjustment(options, start.correspondences, &start.model,
+                                   &start.sfm_from_scan);
+    return Compare(scene, start.model, start.sfm_from_scan).scan1_origin;
+  };
+  const double fine_pixels = solve(0.0);
+  const double coarse_pixels = solve(0.1);  // 3.6 px at 14 m with f = 500, where sigma is 0.5
+  EXPECT_GT(fine_pixels, 0.01);
+  EXPECT_LT(coarse_pixels, 0.5 * fine_pixels);
+
+  GeneralizedBaOptions initial_only = options;
+  initial_only.max_num_iterations = 0;
+  auto initial_space = [&](double footprint) {
+    Start start = start_with(footprint);
+    return RunGeneralizedBundleAdjustment(initial_only, start.correspondences, &start.model,
+                                          &start.sfm_from_scan)
+        .initial.space();
+  };
+  EXPECT_GT(initial_space(0.0), 0.0);
+  EXPECT_EQ(initial_space(0.1), initial_space(0.0));
+}
+
 TEST(GeneralizedBa, SpaceResidualIsInvariantUnderShrinkingTheSfm) {
   const Scene scene = MakeScene(3, 0.5, 0.005);
   const Start start = Perturb(scene, 4);

@@ -199,9 +199,7 @@ TEST(MergeStage, FineMergeImprovesOnCoarse) {
   const TestWorkspace ws = WriteWorkspace(dir.path());
   const Workspace workspace(dir.path());
   const MergeInputs inputs = LoadMergeInputs(workspace);
-  // The coarse poses here are decimetres off, more than max_track_distance: allow the track ties.
-  MergeOptions options;
-  options.max_track_distance = 10.0;
+  const MergeOptions options;  // track points untied: every correspondence holds by its pixel
   const MergeResult coarse = ComputeBaseline(inputs, MergeBaseline::kCoarse, options);
   const MergeResult fine = ComputeMerge(inputs, options);
 
@@ -210,7 +208,7 @@ TEST(MergeStage, FineMergeImprovesOnCoarse) {
   ASSERT_EQ(fine.left_out.size(), 1u);
   EXPECT_EQ(fine.left_out[0].name, "scan_c");
   EXPECT_EQ(fine.left_out[0].reason, "too few inliers");
-  EXPECT_EQ(fine.summary.num_mesh_points, 2);
+  EXPECT_EQ(fine.summary.num_mesh_points, fine.summary.num_ground + fine.summary.num_aerial);
   EXPECT_NEAR(fine.summary.initial_cost_ratio, 1.0, 1e-9);
   // One shared scale, near the truth; the coarse one is each scan's own.
   EXPECT_EQ(fine.scans[0].sfm_from_scan.scale, fine.scans[1].sfm_from_scan.scale);
@@ -218,21 +216,26 @@ TEST(MergeStage, FineMergeImprovesOnCoarse) {
   EXPECT_NEAR(fine.metric_from_sfm.scale * fine.scale, 1.0, 1e-12);
   EXPECT_EQ(coarse.scans[0].sfm_from_scan.scale, ws.coarse[0].scale);
 
-  for (const MergedScan& scan : fine.scans) EXPECT_LT(scan.space_rms_after, scan.space_rms_before);
+  for (const MergedScan& scan : fine.scans)
+    EXPECT_LT(scan.laser_rms_px_after, scan.laser_rms_px_before);
   const double coarse_points =
       PointErrorInScanA(ws, coarse.reconstruction, coarse.scans[0].sfm_from_scan);
   const double fine_points =
       PointErrorInScanA(ws, fine.reconstruction, fine.scans[0].sfm_from_scan);
   EXPECT_LT(fine_points, 0.5 * coarse_points);
-  EXPECT_LT(fine_points, 0.02);
   EXPECT_LT(ScanBErrorInScanA(ws, fine.scans), 0.5 * ScanBErrorInScanA(ws, coarse.scans));
 
-  // Under the default 0.1 the track points that far from their laser points are not tied: those
-  // correspondences hold only through their pixels, as mesh hits do.
-  const MergeResult untied = ComputeMerge(inputs, MergeOptions());
-  EXPECT_GT(untied.summary.num_mesh_points, fine.summary.num_mesh_points);
-  EXPECT_EQ(untied.summary.num_ground + untied.summary.num_aerial,
+  // Allowed to (the coarse poses here are decimetres off, so a distance of 10), the track points
+  // are tied to their laser points, which here are truly theirs (as when matches are made on the
+  // SfM's own keypoints): only the two mesh hits hold by their pixels, and the SfM points land
+  // within 2 cm.
+  MergeOptions tie;
+  tie.max_track_distance = 10.0;
+  const MergeResult tied = ComputeMerge(inputs, tie);
+  EXPECT_EQ(tied.summary.num_mesh_points, 2);
+  EXPECT_EQ(tied.summary.num_ground + tied.summary.num_aerial,
             fine.summary.num_ground + fine.summary.num_aerial);
+  EXPECT_LT(PointErrorInScanA(ws, tied.reconstruction, tied.scans[0].sfm_from_scan), 0.02);
 }
 
 TEST(MergeStage, BaselinesRunOnTheSameInputs) {
@@ -247,7 +250,7 @@ TEST(MergeStage, BaselinesRunOnTheSameInputs) {
   ASSERT_EQ(knapitsch.scans.size(), 2u);
   // The scans hold exactly the laser points of the SfM points: ICP pulls each scan onto them.
   for (const MergedScan& scan : knapitsch.scans) {
-    EXPECT_LT(scan.space_rms_after, scan.space_rms_before) << scan.name;
+    EXPECT_LT(scan.laser_rms_px_after, scan.laser_rms_px_before) << scan.name;
   }
   const MergeResult schoeps =
       ComputeBaseline(inputs, MergeBaseline::kPointToPlaneIcp, MergeOptions());
