@@ -125,9 +125,11 @@ void RegisterStageOptions::Check() const {
   }
   reprojection.Check();
   if (!(std::isfinite(max_shared_scale_stddev) && max_shared_scale_stddev > 0.0) ||
+      !(std::isfinite(max_shared_scale_deviation) && max_shared_scale_deviation > 0.0) ||
       !(std::isfinite(shared_scale_sigma) && shared_scale_sigma > 0.0)) {
     throw std::invalid_argument(
-        "RegisterStageOptions: max_shared_scale_stddev and shared_scale_sigma must be > 0");
+        "RegisterStageOptions: max_shared_scale_stddev, max_shared_scale_deviation and "
+        "shared_scale_sigma must be > 0");
   }
 }
 
@@ -157,6 +159,7 @@ nlohmann::json RegisterStageOptions::ToJson() const {
             {"min_inliers", reprojection.min_inliers},
             {"max_num_iterations", reprojection.max_num_iterations}}},
           {"max_shared_scale_stddev", max_shared_scale_stddev},
+          {"max_shared_scale_deviation", max_shared_scale_deviation},
           {"shared_scale_sigma", shared_scale_sigma}};
 }
 
@@ -318,19 +321,52 @@ std::vector<CoarseRegistration> RegisterScans(
   // Pass 1 under the GPS prior.
   out = refine_all(options.reprojection.scale_prior, options.reprojection.scale_prior_sigma);
 
-  // The shared scale: the inverse-variance mean of log s over the scans whose images fix it.
-  double weight_sum = 0.0, weighted_log = 0.0;
-  SharedScale shared;
+  // The shared scale: the inverse-variance mean of log s over the scans whose images fix it and
+  // that agree with the others. One scan matched mostly from its own station (no baseline: the
+  // scale hangs on a few matches of a neighbouring one) can come out with a formally tight but
+  // wrong scale, 3.2 for 0.98 on the small world with supersampled views, which would drag the
+  // mean to 1.10: a scan whose log s lies farther than max(3 sigma, max_shared_scale_deviation)
+  // from the weighted median is left out of it.
+  struct Candidate {
+    const CoarseRegistration* scan;
+    double log_scale, sigma;
+  };
+  std::vector<Candidate> candidates;
   for (const CoarseRegistration& c : out) {
     if (c.status != CoarseStatus::kRegistered || !c.reprojection || !c.reprojection->scale_stddev) {
       continue;
     }
     const double relative = *c.reprojection->scale_stddev / c.sfm_from_scan.scale;
     if (!(relative <= options.max_shared_scale_stddev)) continue;
-    const double w = 1.0 / std::max(relative * relative, 1e-12);
-    weight_sum += w;
-    weighted_log += w * std::log(c.sfm_from_scan.scale);
-    shared.scans.push_back(c.scan);
+    candidates.push_back({&c, std::log(c.sfm_from_scan.scale), std::max(relative, 1e-6)});
+  }
+  SharedScale shared;
+  double weight_sum = 0.0, weighted_log = 0.0;
+  if (!candidates.empty()) {
+    std::vector<const Candidate*> by_scale;
+    double total = 0.0;
+    for (const Candidate& c : candidates) {
+      by_scale.push_back(&c);
+      total += 1.0 / (c.sigma * c.sigma);
+    }
+    std::sort(by_scale.begin(), by_scale.end(),
+              [](const Candidate* a, const Candidate* b) { return a->log_scale < b->log_scale; });
+    double median = by_scale.front()->log_scale, below = 0.0;
+    for (const Candidate* c : by_scale) {
+      below += 1.0 / (c->sigma * c->sigma);
+      median = c->log_scale;
+      if (below >= 0.5 * total) break;
+    }
+    for (const Candidate& c : candidates) {  // in scan order, so the list reads as the scans do
+      if (std::abs(c.log_scale - median) >
+          std::max(3.0 * c.sigma, options.max_shared_scale_deviation)) {
+        continue;
+      }
+      const double w = 1.0 / (c.sigma * c.sigma);
+      weight_sum += w;
+      weighted_log += w * c.log_scale;
+      shared.scans.push_back(c.scan->scan);
+    }
   }
   if (shared.scans.empty()) {
     shared.value = options.reprojection.scale_prior;

@@ -49,8 +49,11 @@ struct RegisterStageOptions {
   // scale_prior and scale_prior_sigma are the first pass's prior (1 and 0.05: GPS-scaled SfM).
   bool refine_by_reprojection = true;
   optimize::Sim3ReprojectionOptions reprojection;
-  // Scans whose images fix their scale to this relative deviation estimate the shared scale.
+  // Scans whose images fix their scale to this relative deviation estimate the shared scale, those
+  // of them whose scale lies within max(3 sigma, max_shared_scale_deviation) of the others'
+  // weighted median (in log s).
   double max_shared_scale_stddev = 0.01;
+  double max_shared_scale_deviation = 0.01;
   // The second pass's prior width about the shared scale, relative (at least the shared scale's
   // own deviation).
   double shared_scale_sigma = 0.005;

@@ -375,6 +375,35 @@ TEST(RegisterScans, ScansOfOneStationTakeTheSharedScale) {
   EXPECT_FALSE(plain[0].reprojection);
 }
 
+TEST(RegisterScans, AScanThatDisagreesIsLeftOutOfTheSharedScale) {
+  // Three scans seen from four stations each; scan_c's pixels fit a scale 30 % larger (as a few
+  // wrong matches of a neighbouring station made one on the small world): formally as tight as
+  // the others', it would drag their inverse-variance mean by 10 %. The shared scale is scan_a's
+  // and scan_b's, and scan_c's second pass runs under it.
+  const geom::Sim3 b_truth(kSfmFromScan.scale, kSfmFromScan.rotation,
+                           kSfmFromScan.translation + Eigen::Vector3d(20, 0, 0));
+  const geom::Sim3 c_fit(1.3 * kSfmFromScan.scale, kSfmFromScan.rotation,
+                         kSfmFromScan.translation + Eigen::Vector3d(-20, 0, 0));
+  RefineScene a = MakeRefineScene("scan_a", kSfmFromScan, kRing, 0.3, 0, 11);
+  const RefineScene b = MakeRefineScene("scan_b", b_truth, kRing, 0.3, 0, 12, 1000);
+  const RefineScene c = MakeRefineScene("scan_c", c_fit, kRing, 0.3, 0, 13, 2000);
+  for (const RefineScene* other : {&b, &c}) {
+    for (const geom::Image& image : other->model.images) a.model.images.Add(image.image_id, image);
+  }
+  RegisterStageOptions options;
+  options.ransac.num_samples = 300;
+  options.reprojection.scale_prior_sigma = 0.5;  // a loose prior: the pixels decide pass 1
+  std::optional<SharedScale> shared;
+  const std::vector<CoarseRegistration> out =
+      RegisterScans({a.matches, b.matches, c.matches}, {std::nullopt, std::nullopt, std::nullopt},
+                    &a.model, options, &shared);
+  ASSERT_TRUE(shared);
+  EXPECT_EQ(shared->scans, (std::vector<std::string>{"scan_a", "scan_b"}));
+  EXPECT_NEAR(shared->value, kSfmFromScan.scale, 0.003);
+  ASSERT_EQ(out[2].status, CoarseStatus::kRegistered) << out[2].reason;
+  EXPECT_EQ(out[2].reprojection->scale_prior, shared->value);
+}
+
 TEST(RegisterStage, RefinesAgainstTheSparseModelAndNamesUnknownImages) {
   testing::ScopedTempDir dir;
   const Workspace ws(dir.path());
