@@ -31,11 +31,12 @@
 // Correspondences whose SfM side is a mesh hit (no SfM point) get a new point with the single
 // observation of the captured image plus the space term: the match says that this pixel of image j
 // sees that laser point, which constrains camera j against the scan (2 + 3 equations for 3
-// unknowns). The observation's sigma includes the match's (see space_sigma_match_px). Holding the mesh hit fixed instead would tie the scan to the mesh, which is built from
-// the very SfM points being corrected. The new point starts on the captured pixel's ray at the foot
-// of the laser point under the scan's initial similarity, not at the mesh hit: where the SfM is
-// sparse the mesh is metres off, and a start there drags the scan after it. The new points are not
-// written into the model.
+// unknowns). The observation's sigma includes the match's (see space_sigma_match_px). Holding the
+// mesh hit fixed instead would tie the scan to the mesh, which is built from the very SfM points
+// being corrected. The new point starts on the captured pixel's ray at the foot of the laser point
+// under the scan's initial similarity, not at the mesh hit: where the SfM is sparse the mesh is
+// metres off, and a start there drags the scan after it. The new points are not written into the
+// model.
 #pragma once
 
 #include <cstdint>
