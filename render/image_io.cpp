@@ -58,8 +58,41 @@ void Write(const std::string& path, int width, int height, int channels, OIIO::T
   }
 }
 
+// A PNG cut short (an interrupted copy) is found here, by walking its chunk headers to IEND, and
+// named with the byte where it ends: libpng, reading it, prints a line of its own on stderr before
+// OpenImageIO reports the error. Files that are not PNG are left to OpenImageIO.
+void CheckPngIsWhole(const std::string& path) {
+  std::FILE* file = std::fopen(path.c_str(), "rb");
+  if (file == nullptr) return;  // Open() reports it
+  const std::unique_ptr<std::FILE, int (*)(std::FILE*)> closer(file, &std::fclose);
+  static constexpr unsigned char kSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  unsigned char header[8];
+  if (std::fread(header, 1, 8, file) != 8 || std::memcmp(header, kSignature, 8) != 0) return;
+  const uint64_t size = fs::file_size(path);
+  uint64_t at = 8;
+  while (true) {
+    if (std::fseek(file, static_cast<long>(at), SEEK_SET) != 0 ||
+        std::fread(header, 1, 8, file) != 8) {
+      throw Error(path, "byte " + std::to_string(at),
+                  "truncated PNG: the file ends (" + std::to_string(size) +
+                      " bytes) where a chunk should start, before IEND");
+    }
+    const uint64_t length = (uint64_t{header[0]} << 24) | (uint64_t{header[1]} << 16) |
+                            (uint64_t{header[2]} << 8) | uint64_t{header[3]};
+    const std::string type(reinterpret_cast<const char*>(header + 4), 4);
+    if (at + 12 + length > size) {
+      throw Error(path, "byte " + std::to_string(at),
+                  "truncated PNG: its " + type + " chunk needs " + std::to_string(length + 12) +
+                      " bytes, the file ends " + std::to_string(size - at) + " bytes on");
+    }
+    if (type == "IEND") return;
+    at += 12 + length;
+  }
+}
+
 std::unique_ptr<OIIO::ImageInput> Open(const std::string& path) {
   if (!fs::is_regular_file(path)) throw Error(path, "", "image file does not exist");
+  CheckPngIsWhole(path);
   auto in = OIIO::ImageInput::open(path);
   if (!in) throw Error(path, "", "cannot read image: " + OIIO::geterror());
   const OIIO::ImageSpec& spec = in->spec();

@@ -59,14 +59,15 @@ std::map<std::string, std::string> Snapshot(const fs::path& root) {
   return files;
 }
 
-// A stage run that must fail: exit code 2, `error` as the output's last line and only error line,
-// and no file of the workspace written, changed or removed.
+// A stage run that must fail: exit code 2, `error` as the output's last line and only error line
+// (no line of a library's own either), and no file of the workspace written, changed or removed.
 void ExpectRejected(const fs::path& ws, const std::string& args, const std::string& error) {
   const std::map<std::string, std::string> before = Snapshot(ws);
   const Result r = RunCli(args);
   EXPECT_EQ(r.exit_code, 2) << args << "\n" << r.output;
   EXPECT_EQ(LastLine(r.output), "scanmerge: error: " + error) << args << "\n" << r.output;
   EXPECT_EQ(r.output.find("scanmerge: error:"), r.output.rfind("scanmerge: error:")) << r.output;
+  EXPECT_EQ(r.output.find("libpng"), std::string::npos) << r.output;  // no library's own line
   EXPECT_TRUE(Snapshot(ws) == before) << args << ": the workspace changed";
 }
 
@@ -196,8 +197,8 @@ TEST(BadMatchInput, MissingWronglySizedAndUnreadableImages) {
   fs::copy_file(kBad / "match" / "truncated_64x48.png", g1, fs::copy_options::overwrite_existing);
   ExpectRejected(ws, force,
                  g1.string() +
-                     ": cannot decode image: Read error: hit end of file; PNG read error: "
-                     "IDAT: Read error: hit end of file; PNG library error");
+                     ": byte 33: truncated PNG: its IDAT chunk needs 309 bytes, the file ends 179 "
+                     "bytes on");
 
   fs::copy_file(kBad / "match" / "not_an_image.png", g1, fs::copy_options::overwrite_existing);
   ExpectRejected(ws, force, g1.string() + ": cannot read image: Not a PNG file");

@@ -83,5 +83,32 @@ TEST(ImageIo, MissingAndGarbageFilesAreErrors) {
   EXPECT_THROW(WriteImage(dir.File("empty.png"), Image<geom::Rgb8>()), Error);
 }
 
+// A PNG cut short is an error at the byte where it ends, with nothing else printed: libpng would
+// print a line of its own first.
+TEST(ImageIo, TruncatedPngNamesTheByteAndPrintsNothingElse) {
+  testing::ScopedTempDir dir;
+  Image<geom::Rgb8> image(64, 48, geom::Rgb8{0, 0, 0});
+  for (size_t i = 0; i < image.pixels.size(); ++i) {
+    image.pixels[i] = geom::Rgb8{static_cast<uint8_t>(i * 7), static_cast<uint8_t>(i * 13),
+                                 static_cast<uint8_t>(i)};
+  }
+  WriteImage(dir.File("whole.png"), image);
+  const std::string bytes = testing::ReadBytes(dir.File("whole.png"));
+  for (const size_t keep : {bytes.size() / 2, bytes.size() - 1, size_t{8}}) {
+    testing::WriteText(dir.File("cut.png"), bytes.substr(0, keep));
+    ::testing::internal::CaptureStderr();
+    try {
+      ReadColorImage(dir.File("cut.png"));
+      ADD_FAILURE() << keep;
+    } catch (const Error& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find("cut.png: byte "), std::string::npos) << what;
+      EXPECT_NE(what.find("truncated PNG"), std::string::npos) << what;
+    }
+    EXPECT_EQ(::testing::internal::GetCapturedStderr(), "") << keep;
+  }
+  EXPECT_EQ(ReadColorImage(dir.File("whole.png")).pixels, image.pixels);
+}
+
 }  // namespace
 }  // namespace scanmerge::render
