@@ -4,6 +4,8 @@
 #include <cctype>
 #include <chrono>
 #include <stdexcept>
+#include <string>
+#include <string_view>
 
 #include <fmt/format.h>
 #include <spdlog/spdlog.h>
@@ -121,7 +123,11 @@ MeshStageSummary RunMeshStage(const Workspace& workspace, const MeshStageOptions
       try {
         mesh = geom::MeshFromVisibility(model, options.mesher, &summary.mesher);
       } catch (const std::invalid_argument& e) {
-        throw Error(sparse, "points3D", e.what());
+        // The library's message names the library; the user's line names the file instead.
+        std::string what = e.what();
+        constexpr std::string_view kPrefix = "MeshFromVisibility: ";
+        if (what.starts_with(kPrefix)) what.erase(0, kPrefix.size());
+        throw Error(sparse, "points3D", what);
       }
       if (mesh.NumFaces() == 0)
         throw Error(sparse, "", "meshing gave no surface (no ray carved any free space)");

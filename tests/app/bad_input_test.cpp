@@ -322,10 +322,9 @@ TEST(BadMeshInput, SparseModelWithoutPointsOrWithOne) {
   ExpectRejected(ws, "mesh --workspace " + ws.string(),
                  sparse + ": points3D: the model has no 3D points");
   geom::WriteColmapText(Model(1), sparse);
-  ExpectRejected(ws, "mesh --workspace " + ws.string(),
-                 sparse +
-                     ": points3D: MeshFromVisibility: the points span no volume (fewer than 4 "
-                     "distinct, or coplanar)");
+  ExpectRejected(
+      ws, "mesh --workspace " + ws.string(),
+      sparse + ": points3D: the points span no volume (fewer than 4 distinct, or coplanar)");
 }
 
 TEST(BadMeshInput, PlanWithoutMeshPointsOrStations) {
