@@ -1,5 +1,8 @@
 #include "geom/json.h"
 
+#include <fstream>
+#include <iterator>
+
 #include "geom/error.h"
 
 namespace scanmerge::geom {
@@ -44,6 +47,13 @@ nlohmann::json ParseJson(const std::string& text, const std::string& file) {
     nlohmann::json::sax_parse(text, &sax);
     throw Error::AtByte(file, sax.position(), "a number beyond the range of a double");
   }
+}
+
+nlohmann::json ReadJsonFile(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(path.string(), "", "cannot open");
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  return ParseJson(text, path.string());
 }
 
 }  // namespace scanmerge::geom

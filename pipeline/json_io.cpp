@@ -1,12 +1,9 @@
 #include "pipeline/json_io.h"
 
 #include <cmath>
-#include <fstream>
-#include <sstream>
 
 #include "geom/atomic_file.h"
 #include "geom/error.h"
-#include "geom/json.h"
 
 namespace scanmerge::pipeline {
 namespace {
@@ -56,14 +53,6 @@ Eigen::Quaterniond QuaternionFromJson(const nlohmann::json& value, const std::st
 }
 
 }  // namespace
-
-nlohmann::json ReadJsonFile(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(path.string(), "", "cannot open");
-  std::stringstream buffer;
-  buffer << in.rdbuf();
-  return geom::ParseJson(buffer.str(), path.string());
-}
 
 void WriteJsonFile(const std::filesystem::path& path, const nlohmann::json& value) {
   const std::string bad = FindNonFinite(value, "");

@@ -8,13 +8,14 @@
 #include <nlohmann/json.hpp>
 
 #include "geom/camera.h"
+#include "geom/json.h"
 #include "geom/rigid3.h"
 
 namespace scanmerge::pipeline {
 
 // Parses a whole file. Throws scanmerge::Error naming the file when it cannot be opened or parsed
 // (with the byte offset of the first bad character).
-nlohmann::json ReadJsonFile(const std::filesystem::path& path);
+using geom::ReadJsonFile;
 // Writes `value` indented by 2, through AtomicFile. Throws scanmerge::Error for a NaN or infinite
 // number anywhere in it: no output file holds one.
 void WriteJsonFile(const std::filesystem::path& path, const nlohmann::json& value);

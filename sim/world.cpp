@@ -3,8 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <fstream>
-#include <iterator>
 #include <map>
 #include <random>
 #include <set>
@@ -43,13 +41,6 @@ json ToJson(const geom::Rigid3& pose) {
 
 json ToJson(const Eigen::Vector3d& v) { return {v.x(), v.y(), v.z()}; }
 
-json ReadJson(const fs::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw Error(path.string(), "", "cannot open");
-  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  return geom::ParseJson(text, path.string());
-}
-
 struct CaptureRecipe {
   int ground_width = 0, ground_height = 0, aerial_width = 0, aerial_height = 0;
   double aerial_altitude = 40, forward_overlap = 0.7, side_overlap = 0.6;
@@ -60,7 +51,7 @@ struct CaptureRecipe {
 
 CaptureRecipe LoadCaptureRecipe(const fs::path& assets_dir, const std::string& scale) {
   const fs::path path = assets_dir / "scenes" / "capture.json";
-  const json root = ReadJson(path);
+  const json root = geom::ReadJsonFile(path);
   CaptureRecipe r;
   try {
     const json& s = root.at("scales").at(scale);
@@ -440,7 +431,7 @@ WorldSummary SimulateWorkspace(const WorldOptions& options, const fs::path& work
 
 void SimulateScans(const fs::path& workspace, const fs::path& assets_dir,
                    const ScanSimulationOptions& options) {
-  const json world_json = ReadJson(workspace / "truth" / "world.json");
+  const json world_json = geom::ReadJsonFile(workspace / "truth" / "world.json");
   WorldOptions world_options;
   world_options.assets_dir = assets_dir;
   try {
@@ -477,7 +468,7 @@ void SimulateScans(const fs::path& workspace, const fs::path& assets_dir,
   render::RayCaster caster(std::span<const geom::Mesh>(&world.scene.mesh, 1));
   const ViewRenderer renderer(world.scene, caster);
   const fs::path truth_path = workspace / "truth" / "scans.json";
-  json truth = fs::exists(truth_path) ? ReadJson(truth_path) : json::object();
+  json truth = fs::exists(truth_path) ? geom::ReadJsonFile(truth_path) : json::object();
   geom::Progress progress("laser scans", options.stations.size());
   for (int id : options.stations) {
     auto it = by_id.find(id);
