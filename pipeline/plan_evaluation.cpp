@@ -74,6 +74,36 @@ void ForEachCsvRow(const fs::path& path, const std::string& header, const std::s
   }
 }
 
+struct FaceSample {
+  Eigen::Vector3f point;
+  int32_t face;
+  double area;  // of the face, the share this sample stands for
+};
+
+std::vector<FaceSample> SampleFaces(const geom::Mesh& mesh, std::span<const double> face_areas,
+                                    double spacing) {
+  std::vector<FaceSample> samples;
+  for (size_t f = 0; f < mesh.NumFaces(); ++f) {
+    const Eigen::Vector3f a = mesh.vertices[mesh.triangles[f][0]];
+    const Eigen::Vector3f b = mesh.vertices[mesh.triangles[f][1]];
+    const Eigen::Vector3f c = mesh.vertices[mesh.triangles[f][2]];
+    const int k = std::max(1, int(std::ceil(std::sqrt(face_areas[f]) / spacing)));
+    const double share = face_areas[f] / (double(k) * k);
+    // Grid cell (i, j) of the barycentric grid holds an upright triangle and, below the diagonal,
+    // an inverted one; their centroids sit at (i + 1/3, j + 1/3) and (i + 2/3, j + 2/3) in steps.
+    for (int i = 0; i < k; ++i) {
+      for (int j = 0; i + j < k; ++j) {
+        for (const float offset : {1.0f / 3.0f, 2.0f / 3.0f}) {
+          if (offset > 0.5f && i + j + 1 >= k) continue;  // no inverted triangle on the edge
+          const float u = (float(i) + offset) / float(k), v = (float(j) + offset) / float(k);
+          samples.push_back({a + u * (b - a) + v * (c - a), int32_t(f), share});
+        }
+      }
+    }
+  }
+  return samples;
+}
+
 // Per face: 1 when it is low-texture or complex (truth/faces.csv).
 std::vector<uint8_t> ReadHardFaces(const fs::path& path, size_t num_faces) {
   std::vector<uint8_t> hard(num_faces, 0);
@@ -158,6 +188,8 @@ void PlanEvaluationOptions::Check() const {
     throw std::invalid_argument("PlanEvaluationOptions: random_trials must be >= 1");
   if (!(std::isfinite(photo_poor_density) && photo_poor_density > 0))
     throw std::invalid_argument("PlanEvaluationOptions: photo_poor_density must be finite and > 0");
+  if (!(std::isfinite(sample_spacing) && sample_spacing > 0))
+    throw std::invalid_argument("PlanEvaluationOptions: sample_spacing must be finite and > 0");
 }
 
 std::string PlanEvaluation::Table() const {
@@ -258,58 +290,67 @@ PlanEvaluation EvaluatePlan(const Workspace& workspace,
     if (photo_poor[f]) evaluation.photo_poor_area += face_areas[f];
   }
 
-  // The faces each potential station's scan would see on the true mesh: those whose centre the
-  // segment from the scanner reaches unoccluded, within range. One ray per face, so that the many
-  // tiny faces of complex structure count exactly, not by how often a ray sampling hits them.
+  // What each potential station's scan would see on the true mesh, on points spread over every
+  // face: a face of area a gets k^2 samples, k = ceil(sqrt(a) / sample_spacing) (at least one: its
+  // centre), at the centroids of the k^2 triangles of its barycentric grid, each standing for
+  // a / k^2 of it. A sample is seen when the segment from the scanner reaches it unoccluded, within
+  // range. Per face, not per ray of a sampling, so the many tiny faces of complex structure count
+  // exactly; by area, so a large wall counts as far as it is seen, not whole or not at all by its
+  // centre.
+  const std::vector<FaceSample> samples = SampleFaces(mesh, face_areas, options.sample_spacing);
   const render::RayCaster caster(std::span<const geom::Mesh>(&mesh, 1));
-  const std::vector<Eigen::Vector3f> centers = mesh.FaceCenters();
   std::vector<std::vector<int32_t>> seen(num_potential);
-  std::vector<render::Ray> rays(mesh.NumFaces());
-  std::vector<render::Hit> hits(mesh.NumFaces());
+  std::vector<render::Ray> rays(samples.size());
+  std::vector<render::Hit> hits(samples.size());
   for (int i = 0; i < num_potential; ++i) {
     const Eigen::Vector3f origin = cameras.station_center.at(world_of[i]).cast<float>();
-    for (size_t f = 0; f < rays.size(); ++f) {
-      rays[f].origin = origin;
-      rays[f].direction = centers[f] - origin;  // t = 1 at the centre
-      rays[f].t_near = 0.0f;
-      rays[f].t_far = 1.0f + 1e-4f;
+    for (size_t k = 0; k < rays.size(); ++k) {
+      rays[k].origin = origin;
+      rays[k].direction = samples[k].point - origin;  // t = 1 at the sample
+      rays[k].t_near = 0.0f;
+      rays[k].t_far = 1.0f + 1e-4f;
     }
     caster.Intersect(rays, hits);
-    for (size_t f = 0; f < rays.size(); ++f) {
-      const double range = rays[f].direction.norm();
-      if (range < options.min_range || range > options.max_range || !hits[f].valid()) continue;
-      // Its own face, or another one touching the centre (a shared edge, rounding).
-      if (hits[f].prim_id == f || hits[f].t > 1.0f - 1e-4f) seen[i].push_back(int32_t(f));
+    for (size_t k = 0; k < rays.size(); ++k) {
+      const double range = rays[k].direction.norm();
+      if (range < options.min_range || range > options.max_range || !hits[k].valid()) continue;
+      // Its own face, or another one touching the sample (a shared edge, rounding).
+      if (hits[k].prim_id == uint32_t(samples[k].face) || hits[k].t > 1.0f - 1e-4f)
+        seen[i].push_back(int32_t(k));
     }
   }
   auto evaluate = [&](const std::string& method, const std::vector<int>& picks) {
     PlanEvaluationRow row;
     row.method = method;
     row.num_scans = int(picks.size());
-    std::vector<uint8_t> covered(mesh.NumFaces(), 0);
+    std::vector<uint8_t> covered(samples.size(), 0);
     for (int i : picks) {
       row.world_stations.push_back(world_of[i]);
-      for (int32_t f : seen[i]) covered[f] = 1;
+      for (int32_t k : seen[i]) covered[k] = 1;
     }
-    int64_t all = 0, hard_seen = 0;
-    double area = 0.0, hard_area = 0.0, photo_poor_area = 0.0;
-    for (size_t f = 0; f < covered.size(); ++f) {
-      if (!covered[f]) continue;
-      ++all;
-      area += face_areas[f];
+    // A face counts by the share of it that is seen.
+    std::vector<double> seen_area(mesh.NumFaces(), 0.0);
+    for (size_t k = 0; k < samples.size(); ++k) {
+      if (covered[k]) seen_area[samples[k].face] += samples[k].area;
+    }
+    double all = 0.0, hard_seen = 0.0, area = 0.0, hard_area = 0.0, photo_poor_area = 0.0;
+    for (size_t f = 0; f < seen_area.size(); ++f) {
+      if (seen_area[f] == 0.0) continue;
+      const double fraction = face_areas[f] > 0 ? std::min(1.0, seen_area[f] / face_areas[f]) : 1.0;
+      all += fraction;
+      area += seen_area[f];
       if (hard[f]) {
-        ++hard_seen;
-        hard_area += face_areas[f];
+        hard_seen += fraction;
+        hard_area += seen_area[f];
       }
-      if (photo_poor[f]) photo_poor_area += face_areas[f];
+      if (photo_poor[f]) photo_poor_area += seen_area[f];
     }
     row.photo_poor_area_share =
         evaluation.photo_poor_area > 0 ? photo_poor_area / evaluation.photo_poor_area : 0.0;
     row.all_area_share = evaluation.area > 0 ? area / evaluation.area : 0.0;
     row.hard_area_share = evaluation.hard_area > 0 ? hard_area / evaluation.hard_area : 0.0;
-    row.all_share = evaluation.num_faces == 0 ? 0.0 : double(all) / evaluation.num_faces;
-    row.hard_share =
-        evaluation.num_hard_faces == 0 ? 0.0 : double(hard_seen) / evaluation.num_hard_faces;
+    row.all_share = evaluation.num_faces == 0 ? 0.0 : all / evaluation.num_faces;
+    row.hard_share = evaluation.num_hard_faces == 0 ? 0.0 : hard_seen / evaluation.num_hard_faces;
     return row;
   };
 

@@ -1,15 +1,16 @@
 // How good a plan is, on a synthetic world's truth (truth/mesh.ply, truth/faces.csv,
 // truth/cameras.json): the share of hard faces (low texture or complex structure) and of all faces
-// seen by some scan within range, for the planned stations and for random, uniform (farthest
-// point) and pure max-coverage selections of as many scans from the same potential locations
-// (issue 4's table), and of the photo-poor surface: the faces where the image-based reconstruction
-// has fewer than `photo_poor_density` SfM points per m2 (truth/points.csv names each SfM point's
-// true face), i.e. where the images failed, the surface the paper's A_i looks for (plain walls,
-// dark halls; on `small` every dim interior is photo-poor whatever its material, and the labels
-// call few of those faces hard). A face is seen from a station when the segment from the scanner
-// (the station's true camera centre) to the face's centre reaches it unoccluded, within the
-// scanner's range; the scanner's elevation limits are not modelled. The potential locations are SfM
-// stations; each maps to the world station its images were taken at (by image name in
+// seen by some scan within range, by count and by area, for the planned stations and for random,
+// uniform (farthest point) and pure max-coverage selections of as many scans from the same
+// potential locations (issue 4's table), and of the photo-poor surface: the faces where the
+// image-based reconstruction has fewer than `photo_poor_density` SfM points per m2
+// (truth/points.csv names each SfM point's true face), i.e. where the images failed, the surface
+// the paper's A_i looks for (plain walls, dark halls; on `small` every dim interior is photo-poor
+// whatever its material, and the labels call few of those faces hard). Each face is sampled every
+// `sample_spacing` and counts by the share of it seen: a sample is seen from a station when the
+// segment from the scanner (the station's true camera centre) reaches it unoccluded, within the
+// scanner's range; the scanner's elevation limits are not modelled. The potential locations are
+// SfM stations; each maps to the world station its images were taken at (by image name in
 // truth/cameras.json).
 #pragma once
 
@@ -32,10 +33,12 @@ struct PlanEvaluationOptions {
   // SfM points per m2 below which a true face is photo-poor: plaster, the low-texture material,
   // gets ~0.3 on `small`, textured materials 1 to 50.
   double photo_poor_density = 0.5;
+  // m between the points a face is sampled at to tell how much of it a scan sees.
+  double sample_spacing = 0.25;
   uint64_t seed = 1;
 
-  // Throws std::invalid_argument for ranges not 0 <= min < max (finite), trials < 1 and a density
-  // not finite and > 0.
+  // Throws std::invalid_argument for ranges not 0 <= min < max (finite), trials < 1, and a density
+  // or spacing not finite and > 0.
   void Check() const;
 };
 

@@ -306,6 +306,23 @@ TEST(PlanEvaluation, KnownAnswerOnTheHall) {
   EXPECT_NE(evaluation.Table().find("max-coverage"), std::string::npos);
   EXPECT_EQ(evaluation.ToJson()["rows"].size(), 4u);
 
+  // A face counts by how much of it a scan sees. From (-10, -10, 1.5), below the roof, the hall
+  // hides the ground behind it: top-down, its footprint and the wedge between the rays through
+  // its corners (-3, 3) and (3, -3), which leave the ground square at (6.15, 20) and (20, 6.15).
+  // Shoelace over (-3, -3), (3, -3), (20, 80 / 13), (20, 20), (80 / 13, 20), (-3, 3).
+  const double shadow = 0.5 * (36 + 2 * (3 * 80.0 / 13 + 60) + 2 * (400 - 20 * 80.0 / 13));
+  const double ground_seen = 1 - shadow / 1600;  // 0.767
+  const PlanEvaluation outdoor =
+      EvaluatePlan(ws, positions, images, sets, areas, std::vector<int>{0}, options);
+  EXPECT_EQ(outdoor.rows[0].world_stations, std::vector<int>{10});
+  // Both walls facing it, whole (4 of the 12 hard faces), none of the rest of the hall.
+  const double walls = 2 * 6 * 3.99;
+  EXPECT_NEAR(outdoor.rows[0].hard_share, 4.0 / 12, 1e-9);
+  EXPECT_NEAR(outdoor.rows[0].hard_area_share, walls / hall_area, 1e-6);
+  EXPECT_NEAR(outdoor.rows[0].all_share, (4 + 2 * ground_seen) / 14, 0.002);
+  EXPECT_NEAR(outdoor.rows[0].all_area_share, (walls + 1600 * ground_seen) / (1600 + hall_area),
+              0.002);
+
   // The plan stage writes the table and the mapping back to world stations.
   const PlanStageSummary summary = RunPlanStage(ws, {});
   ASSERT_TRUE(summary.evaluation.has_value());
