@@ -1,5 +1,5 @@
-// `scanmerge eval --workspace WS [--tau M] [--reference-radius M] [--no-baselines]
-// [--no-omega-sweep] [--no-completeness] [--force]`:
+// `scanmerge eval --workspace WS [--tau M] [--reference-radius M] [--near-scan-radius M]
+// [--no-baselines] [--no-omega-sweep] [--no-completeness] [--force]`:
 // the paper's evaluation against truth/ (pipeline/eval_stage.h); prints the tables at the end.
 #include <cmath>
 #include <cstdio>
@@ -18,6 +18,7 @@ namespace {
 struct EvalArgs {
   double tau = 0.0;
   double reference_radius = 0.0;
+  double near_scan_radius = pipeline::EvalOptions().near_scan_radius;
   std::string workspace;
   bool no_baselines = false;
   bool no_omega_sweep = false;
@@ -39,6 +40,10 @@ void RegisterEvalCommand(CLI::App& app, CommandRegistry* registry) {
                    "metres: a scan saw a reference pair when a laser point is this close "
                    "(0: twice the ground truth's spacing)")
       ->capture_default_str();
+  command
+      ->add_option("--near-scan-radius", args->near_scan_radius,
+                   "metres: the SfM points this close to a scan are measured in it (near scans)")
+      ->capture_default_str();
   command->add_flag("--no-baselines", args->no_baselines, "skip the two ICP baselines");
   command->add_flag("--no-omega-sweep", args->no_omega_sweep, "skip the omega sweep");
   command->add_flag("--no-completeness", args->no_completeness,
@@ -52,7 +57,11 @@ void RegisterEvalCommand(CLI::App& app, CommandRegistry* registry) {
     if (!std::isfinite(args->reference_radius) || args->reference_radius < 0.0) {
       throw Error("", "--reference-radius", "expected a number >= 0 (metres)");
     }
+    if (!std::isfinite(args->near_scan_radius) || args->near_scan_radius <= 0.0) {
+      throw Error("", "--near-scan-radius", "expected a number > 0 (metres)");
+    }
     options.tau = args->tau;
+    options.near_scan_radius = args->near_scan_radius;
     options.reference_radius = args->reference_radius;
     options.baselines = !args->no_baselines;
     options.omega_sweep = !args->no_omega_sweep;

@@ -25,6 +25,7 @@
 #include "pipeline/json_io.h"
 #include "pipeline/plan_evaluation.h"
 #include "pipeline/scan_set.h"
+#include "pipeline/truth_csv.h"
 #include "render/image_io.h"
 #include "render/parallel.h"
 
@@ -177,6 +178,12 @@ EvalTruth LoadEvalTruth(const Workspace& workspace) {
     result.mesh = truth / "mesh.ply";
     result.faces = truth / "faces.csv";
   }
+  if (const fs::path path = truth / "points.csv"; fs::exists(path)) {
+    for (const TruePoint& point : ReadTruePoints(path)) {
+      if (point.consistent && point.face >= 0)
+        result.sfm_point_world[point.point3D_id] = point.world;
+    }
+  }
   return result;
 }
 
@@ -283,6 +290,46 @@ MergingAccuracy ComputeMergingAccuracy(const geom::Reconstruction& model,
   accuracy.rms_outdoor = Rms(outdoor);
   accuracy.num_indoor = static_cast<int>(indoor.size());
   accuracy.num_outdoor = static_cast<int>(outdoor.size());
+  return accuracy;
+}
+
+NearScanAccuracy ComputeNearScanAccuracy(const geom::Reconstruction& model,
+                                         const ScanPoses& sfm_from_scan, const EvalTruth& truth,
+                                         double radius) {
+  struct Candidate {
+    geom::Sim3 scan_from_sfm;
+    geom::Rigid3 scan_from_world;
+    Eigen::Vector3d origin_in_world;
+  };
+  std::vector<Candidate> scans;
+  for (const auto& [name, sim] : sfm_from_scan) {
+    auto it = truth.world_from_scan.find(name);
+    if (it == truth.world_from_scan.end()) {
+      throw Error("truth/scans.json", name, "no true pose for this scan");
+    }
+    scans.push_back({sim.Inverse(), it->second.Inverse(), it->second.translation});
+  }
+  std::vector<double> errors;
+  for (const geom::Point3D& point : model.points3D) {
+    const auto truth_it = truth.sfm_point_world.find(point.point3D_id);
+    if (truth_it == truth.sfm_point_world.end()) continue;
+    const Eigen::Vector3d& world = truth_it->second;
+    const Candidate* best = nullptr;
+    for (const Candidate& c : scans) {
+      if (best == nullptr || (c.origin_in_world - world).squaredNorm() <
+                                 (best->origin_in_world - world).squaredNorm()) {
+        best = &c;
+      }
+    }
+    if (best == nullptr || (best->origin_in_world - world).norm() > radius) continue;
+    errors.push_back((best->scan_from_sfm * point.xyz - best->scan_from_world * world).norm());
+  }
+  NearScanAccuracy accuracy;
+  accuracy.num_points = static_cast<int>(errors.size());
+  if (errors.empty()) return accuracy;
+  std::sort(errors.begin(), errors.end());
+  accuracy.median = Median(errors);
+  accuracy.p90 = errors[std::min(errors.size() - 1, size_t(0.9 * double(errors.size())))];
   return accuracy;
 }
 
@@ -630,6 +677,9 @@ void EvalOptions::Check() const {
   }
   if (curve_points < 2) throw Error("", "curve_points", "must be >= 2");
   if (reference_pairs < 1) throw Error("", "reference_pairs", "must be >= 1");
+  if (!(near_scan_radius > 0.0) || !std::isfinite(near_scan_radius)) {
+    throw Error("", "near_scan_radius", "must be finite and > 0");
+  }
   if (threads < 0) throw Error("", "threads", "must be >= 0");
   if (omega_sweep && omega_lg.empty()) throw Error("", "omega_lg", "must not be empty");
   for (int lg : omega_lg) {
@@ -642,6 +692,7 @@ json EvalOptions::ToJson() const {
   return {{"tau", tau},
           {"reference_radius", reference_radius},
           {"reference_pairs", reference_pairs},
+          {"near_scan_radius", near_scan_radius},
           {"curve_points", curve_points},
           {"baselines", baselines},
           {"omega_sweep", omega_sweep},
@@ -727,6 +778,10 @@ json AccuracyToJson(const MergingAccuracy& a) {
           {"num_missing", a.num_missing},
           {"num_unseen", a.num_unseen},
           {"pairs", pairs}};
+}
+
+json NearScanToJson(const NearScanAccuracy& a) {
+  return {{"median", a.median}, {"p90", a.p90}, {"num_points", a.num_points}};
 }
 
 json PoseErrorsToJson(const PoseErrors& e) {
@@ -973,6 +1028,7 @@ struct SweepEntry {
   double initial_cost_ratio = 0.0;
   int iterations = 0;
   MergingAccuracy accuracy;
+  NearScanAccuracy near_scan;
 };
 
 struct CompletenessMethod {
@@ -1056,11 +1112,29 @@ std::string MarkdownTables(const json& report) {
   if (report.contains("fine_over_coarse")) {
     md += fmt::format("\nFine / coarse: {:.3f}.\n", report["fine_over_coarse"].get<double>());
   }
+  if (report.contains("fine_over_coarse_near_scan")) {
+    md += fmt::format(
+        "\nEvery SfM point within {:.3g} m of a scan (true places from truth/points.csv), measured "
+        "as a pair, median | 90th percentile:\n\n| Method |",
+        report["near_scan_radius"].get<double>());
+    std::string sep = "|---|", row = "| near scans |";
+    for (const auto& [key, label] : columns) {
+      if (!merging.contains(key) || !merging[key].contains("near_scan")) continue;
+      const json& n = merging[key]["near_scan"];
+      md += fmt::format(" {} |", label);
+      sep += "---|";
+      row += fmt::format(" {} \\| {} ({} points) |", Mm(n["median"].get<double>()),
+                         Mm(n["p90"].get<double>()), n["num_points"].get<int>());
+    }
+    md += "\n" + sep + "\n" + row + "\n";
+    md += fmt::format("\nFine / coarse, near scans: {:.3f}.\n",
+                      report["fine_over_coarse_near_scan"].get<double>());
+  }
   // Table omega.
   if (report.contains("omega_sweep")) {
     const json& sweep = report["omega_sweep"];
     md += "\n### ω sweep (Table omega: RMS against lg(r_c), r_c = C_S(ω) / C_R)\n\n| lg(r_c) |";
-    std::string sep = "|---|", rms = "| RMS |", omega = "| ω |";
+    std::string sep = "|---|", rms = "| RMS |", omega = "| ω |", near = "| near scans, median |";
     double best = std::numeric_limits<double>::infinity();
     for (const json& e : sweep["entries"]) best = std::min(best, e["rms"].get<double>());
     for (const json& e : sweep["entries"]) {
@@ -1069,8 +1143,12 @@ std::string MarkdownTables(const json& report) {
       const double value = e["rms"].get<double>();
       rms += value == best ? fmt::format(" **{}** |", Mm(value)) : fmt::format(" {} |", Mm(value));
       omega += fmt::format(" {:.3g} |", e["omega"].get<double>());
+      if (e.contains("near_scan")) {
+        near += fmt::format(" {} |", Mm(e["near_scan"]["median"].get<double>()));
+      }
     }
     md += "\n" + sep + "\n" + rms + "\n" + omega + "\n";
+    if (near.size() > std::string("| near scans, median |").size()) md += near + "\n";
     if (sweep.contains("adaptive")) {
       const json& a = sweep["adaptive"];
       md += fmt::format(
@@ -1216,22 +1294,33 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
     for (const Method& m : methods) {
       merging[m.key] =
           AccuracyToJson(ComputeMergingAccuracy(*m.model, m.scans, truth, &visibility));
+      if (!truth.sfm_point_world.empty()) {
+        merging[m.key]["near_scan"] = NearScanToJson(
+            ComputeNearScanAccuracy(*m.model, m.scans, truth, options.near_scan_radius));
+      }
     }
     report["reference_radius"] = reference_radius;
+    report["near_scan_radius"] = options.near_scan_radius;
     report["merging"] = merging;
     if (merging["coarse"]["rms"].get<double>() > 0.0) {
       report["fine_over_coarse"] =
           merging["fine"]["rms"].get<double>() / merging["coarse"]["rms"].get<double>();
+    }
+    if (merging["coarse"].contains("near_scan") &&
+        merging["coarse"]["near_scan"]["median"].get<double>() > 0.0) {
+      report["fine_over_coarse_near_scan"] = merging["fine"]["near_scan"]["median"].get<double>() /
+                                             merging["coarse"]["near_scan"]["median"].get<double>();
     }
 
     if (options.omega_sweep) {
       std::vector<SweepEntry> entries;
       for (size_t k = 0; k < num_sweep; ++k) {
         const MergeResult& r = results[num_baselines + k];
-        entries.push_back(
-            {options.omega_lg[k], r.summary.omega, r.summary.initial_cost_ratio,
-             r.summary.num_iterations,
-             ComputeMergingAccuracy(r.reconstruction, PosesOf(r), truth, &visibility)});
+        entries.push_back({options.omega_lg[k], r.summary.omega, r.summary.initial_cost_ratio,
+                           r.summary.num_iterations,
+                           ComputeMergingAccuracy(r.reconstruction, PosesOf(r), truth, &visibility),
+                           ComputeNearScanAccuracy(r.reconstruction, PosesOf(r), truth,
+                                                   options.near_scan_radius)});
       }
       json sweep = {{"entries", json::array()}};
       for (const SweepEntry& e : entries) {
@@ -1242,6 +1331,8 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
                                     {"rms", e.accuracy.rms},
                                     {"rms_indoor", e.accuracy.rms_indoor},
                                     {"rms_outdoor", e.accuracy.rms_outdoor}});
+        if (!truth.sfm_point_world.empty())
+          sweep["entries"].back()["near_scan"] = NearScanToJson(e.near_scan);
       }
       for (const SweepEntry& e : entries) {
         if (e.lg != 0) continue;

@@ -70,6 +70,8 @@ struct EvalTruth {
   std::optional<double> reference_radius;  // truth/world.json, when given
   std::filesystem::path mesh;              // truth/mesh.ply and truth/faces.csv (indoor labels);
   std::filesystem::path faces;             //   empty when either is absent
+  // truth/points.csv, when present: the true surface point of every consistent SfM point on a face.
+  std::map<uint64_t, Eigen::Vector3d> sfm_point_world;
 };
 
 // Reads truth/. Throws scanmerge::Error naming the file and key when truth/ or
@@ -120,6 +122,22 @@ void SelectReferencePairs(int pairs, EvalTruth* truth, PairVisibility* visibilit
 MergingAccuracy ComputeMergingAccuracy(const geom::Reconstruction& model,
                                        const ScanPoses& sfm_from_scan, const EvalTruth& truth,
                                        const PairVisibility* visibility = nullptr);
+
+// Every SfM point near a scan, measured as a reference pair is: a check of each scan's whole
+// neighbourhood (thousands of points, of every precision) where the paper's measure takes 40
+// picked ones. A point counts when it is in the model, truth.sfm_point_world has its true surface
+// point, and the nearest given scan's true origin lies within `radius` metres of it; it is
+// measured in that scan.
+struct NearScanAccuracy {
+  int num_points = 0;
+  double median = 0.0;  // metres; 0 when no point was measured
+  double p90 = 0.0;     // the 90th percentile
+};
+
+// Throws scanmerge::Error when `sfm_from_scan` names a scan truth/scans.json lacks.
+NearScanAccuracy ComputeNearScanAccuracy(const geom::Reconstruction& model,
+                                         const ScanPoses& sfm_from_scan, const EvalTruth& truth,
+                                         double radius);
 
 // ---------------------------------------------------------------------------------------------
 // Pose errors.
@@ -199,6 +217,8 @@ struct EvalOptions {
   double reference_radius = 0.0;
   // Reference pairs measured, half outdoor, half indoor (the paper: 40); SelectReferencePairs.
   int reference_pairs = 40;
+  // ComputeNearScanAccuracy's radius (metres): the SfM points this close to a scan are measured.
+  double near_scan_radius = 10.0;
   int curve_points = 40;     // thresholds over (0, 4 τ] for the curves
   bool baselines = true;     // the two ICP baselines (ComputeBaseline)
   bool omega_sweep = true;   // Table omega

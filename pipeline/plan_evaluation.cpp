@@ -2,8 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <fstream>
-#include <functional>
 #include <map>
 #include <stdexcept>
 
@@ -13,6 +11,7 @@
 #include "geom/ply.h"
 #include "optimize/scan_planner.h"
 #include "pipeline/json_io.h"
+#include "pipeline/truth_csv.h"
 #include "render/ray_caster.h"
 
 namespace scanmerge::pipeline {
@@ -50,28 +49,6 @@ TruthCameras ReadTruthCameras(const fs::path& path) {
   for (const auto& [station, sum_count] : sums)
     truth.station_center[station] = sum_count.first / sum_count.second;
   return truth;
-}
-
-// Calls row(line number, fields) for every non-empty line of a CSV file after its header, which
-// must start with `header` (`shown` in the error).
-void ForEachCsvRow(const fs::path& path, const std::string& header, const std::string& shown,
-                   const std::function<void(int64_t, const std::vector<std::string>&)>& row) {
-  std::ifstream in(path);
-  if (!in) throw Error(path.string(), "", "cannot open");
-  std::string line;
-  std::getline(in, line);
-  if (line.rfind(header, 0) != 0)
-    throw Error::AtLine(path.string(), 1, "header " + shown + " expected");
-  std::vector<std::string> fields;
-  for (int64_t line_number = 2; std::getline(in, line); ++line_number) {
-    if (line.empty()) continue;
-    fields.clear();
-    size_t start = 0;
-    for (size_t comma; (comma = line.find(',', start)) != std::string::npos; start = comma + 1)
-      fields.push_back(line.substr(start, comma - start));
-    fields.push_back(line.substr(start));
-    row(line_number, fields);
-  }
 }
 
 struct FaceSample {
@@ -136,22 +113,9 @@ std::vector<uint8_t> ReadHardFaces(const fs::path& path, size_t num_faces) {
 // point3D_id,x,y,z,face,consistent; face -1 for none).
 std::vector<int64_t> ReadSfmPointsPerFace(const fs::path& path, size_t num_faces) {
   std::vector<int64_t> counts(num_faces, 0);
-  const std::string header = "point3D_id,x,y,z,face,consistent";
-  ForEachCsvRow(
-      path, header, header, [&](int64_t line_number, const std::vector<std::string>& fields) {
-        long face = -2;
-        try {
-          if (fields.size() == 6) face = std::stol(fields[4]);
-        } catch (const std::exception&) {
-          face = -2;
-        }
-        if (face < -1 || face >= long(num_faces) || (fields[5] != "0" && fields[5] != "1")) {
-          throw Error::AtLine(
-              path.string(), line_number,
-              fmt::format("6 fields, a face id in [-1, {}) and 0/1 expected", num_faces));
-        }
-        if (face >= 0 && fields[5] == "1") ++counts[face];
-      });
+  for (const TruePoint& point : ReadTruePoints(path, int64_t(num_faces))) {
+    if (point.face >= 0 && point.consistent) ++counts[point.face];
+  }
   return counts;
 }
 

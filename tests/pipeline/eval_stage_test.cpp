@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <string>
 
+#include <fmt/format.h>
 #include <gtest/gtest.h>
 
 #include "geom/colmap_io.h"
@@ -100,6 +101,13 @@ class EvalStageTest : public ::testing::Test {
     WriteText((truth / "faces.csv").string(),
               "face,material,low_texture,complex,indoor,area\n0,stone,0,0,0,4\n1,stone,0,0,0,4\n"
               "2,wood,1,1,1,4\n3,wood,1,1,1,4\n");
+    // The reference points' true places; the aerial point 5 lies on no face.
+    std::string points = "point3D_id,x,y,z,face,consistent\n";
+    for (const ReferencePair& p : references_) {
+      points += fmt::format("{},{},{},{},{},1\n", p.point3D_id, p.world.x(), p.world.y(),
+                            p.world.z(), p.indoor ? 2 : 0);
+    }
+    WriteText((truth / "points.csv").string(), points + "5,2,2,30,-1,1\n");
   }
 
   static std::string ImageName(size_t i) { return "img" + std::to_string(i) + ".png"; }
@@ -341,6 +349,44 @@ TEST_F(EvalStageTest, MergingAccuracyKnownAnswers) {
   EXPECT_THROW(ComputeMergingAccuracy(fine, {{"C", Exact(world_from_a_)}}, truth), Error);
 }
 
+// Every SfM point with a true place, measured in its nearest scan when that lies within the
+// radius: points 1 and 2 in A, 3 and 4 in B, the aerial point 5 never (no face).
+TEST_F(EvalStageTest, NearScanAccuracyKnownAnswers) {
+  const Workspace workspace(root_);
+  const EvalTruth truth = LoadEvalTruth(workspace);
+  ASSERT_EQ(truth.sfm_point_world.size(), 4u);
+  const geom::Reconstruction fine = geom::ReadColmapModel((root_ / "merged" / "sparse").string());
+  const ScanPoses exact = {{"A", Exact(world_from_a_)}, {"B", Exact(world_from_b_)}};
+  // Fine: point 1 0.2 m off, the others exact.
+  const NearScanAccuracy a = ComputeNearScanAccuracy(fine, exact, truth, 10.0);
+  EXPECT_EQ(a.num_points, 4);
+  EXPECT_NEAR(a.median, 0.0, 1e-9);
+  EXPECT_NEAR(a.p90, 0.2, 1e-9);
+  // Coarse: the model exact, scan A 0.3 m off, so points 1 and 2 are.
+  const geom::Reconstruction sparse = geom::ReadColmapModel((root_ / "sparse").string());
+  ScanPoses coarse = exact;
+  coarse[0].second.translation += Eigen::Vector3d(0, 0.6, 0);
+  const NearScanAccuracy c = ComputeNearScanAccuracy(sparse, coarse, truth, 10.0);
+  EXPECT_EQ(c.num_points, 4);
+  EXPECT_NEAR(c.median, 0.15, 1e-9);  // of 0, 0, 0.3, 0.3
+  EXPECT_NEAR(c.p90, 0.3, 1e-9);
+  // Within 1.7 m only points 3 and 4 (1.60 m from B; 1 and 2 lie 1.85 and 1.89 m from A).
+  const NearScanAccuracy near = ComputeNearScanAccuracy(sparse, coarse, truth, 1.7);
+  EXPECT_EQ(near.num_points, 2);
+  EXPECT_NEAR(near.p90, 0.0, 1e-9);
+  EXPECT_THROW(ComputeNearScanAccuracy(fine, {{"C", Exact(world_from_a_)}}, truth, 10.0), Error);
+
+  // A malformed points.csv names its line.
+  WriteText((root_ / "truth" / "points.csv").string(),
+            "point3D_id,x,y,z,face,consistent\n1,0,0,0,0,1\n2,0,nan,0,0,1\n");
+  try {
+    LoadEvalTruth(workspace);
+    ADD_FAILURE() << "no error for a NaN coordinate";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("points.csv: line 3"), std::string::npos) << e.what();
+  }
+}
+
 // The first pairs / 2 candidates of each side that a scan saw, in candidate order.
 TEST(SelectReferencePairs, TakesTheFirstSeenOfEachSide) {
   EvalTruth truth;
@@ -417,6 +463,13 @@ TEST_F(EvalStageTest, StageWritesTheReportWithKnownValues) {
   // Coarse: pairs 1 and 2 in scan A, 0.3 m off each: sqrt(2 * 0.09 / 4).
   EXPECT_NEAR(report["merging"]["coarse"]["rms"].get<double>(), std::sqrt(0.045), 1e-9);
   EXPECT_NEAR(report["fine_over_coarse"].get<double>(), 0.1 / std::sqrt(0.045), 1e-9);
+  // Near scans (NearScanAccuracyKnownAnswers): medians 0 (fine) and 0.15 m (coarse).
+  EXPECT_EQ(report["merging"]["fine"]["near_scan"]["num_points"].get<int>(), 4);
+  EXPECT_NEAR(report["merging"]["coarse"]["near_scan"]["median"].get<double>(), 0.15, 1e-9);
+  EXPECT_NEAR(report["fine_over_coarse_near_scan"].get<double>(), 0.0, 1e-9);
+  EXPECT_NE(summary.markdown.find("| near scans | 150.00 mm \\| 300.00 mm (4 points) |"),
+            std::string::npos)
+      << summary.markdown;
   EXPECT_FALSE(report["merging"].contains("similarity_icp"));
   EXPECT_FALSE(report.contains("omega_sweep"));
 
