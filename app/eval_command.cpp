@@ -1,5 +1,5 @@
 // `scanmerge eval --workspace WS [--tau M] [--reference-radius M] [--near-scan-radius M]
-// [--no-baselines] [--no-omega-sweep] [--no-completeness] [--force]`:
+// [--no-baselines] [--no-omega-sweep] [--no-completeness] [--gt-whole-surface] [--force]`:
 // the paper's evaluation against truth/ (pipeline/eval_stage.h); prints the tables at the end.
 #include <cmath>
 #include <cstdio>
@@ -23,6 +23,7 @@ struct EvalArgs {
   bool no_baselines = false;
   bool no_omega_sweep = false;
   bool no_completeness = false;
+  bool gt_whole_surface = false;
   bool force = false;
 };
 
@@ -48,6 +49,9 @@ void RegisterEvalCommand(CLI::App& app, CommandRegistry* registry) {
   command->add_flag("--no-omega-sweep", args->no_omega_sweep, "skip the omega sweep");
   command->add_flag("--no-completeness", args->no_completeness,
                     "skip precision, recall and F-score (the dense ground truth)");
+  command->add_flag("--gt-whole-surface", args->gt_whole_surface,
+                    "score completeness against the whole true surface, not the part a laser "
+                    "scanner sees from some ground station");
   command->add_flag("--force", args->force, "run even when eval/ is up to date");
   registry->Add(command, [args] {
     pipeline::EvalOptions options;
@@ -66,6 +70,7 @@ void RegisterEvalCommand(CLI::App& app, CommandRegistry* registry) {
     options.baselines = !args->no_baselines;
     options.omega_sweep = !args->no_omega_sweep;
     options.completeness = !args->no_completeness;
+    options.gt_scanned_only = !args->gt_whole_surface;
     const pipeline::Workspace workspace(args->workspace);
     pipeline::EvalSummary summary;
     const pipeline::StageOutcome outcome =

@@ -212,7 +212,7 @@ void CompletenessOptions::Check() const {
 Completeness ComputeCompleteness(std::span<const std::vector<Eigen::Vector3f>> reconstructions,
                                  const geom::SurfaceSampler& sampler,
                                  std::span<const uint8_t> face_region,
-                                 const CompletenessOptions& options) {
+                                 const CompletenessOptions& options, const SurfaceMask* mask) {
   options.Check();
   const size_t num_faces = sampler.mesh().NumFaces();
   if (!face_region.empty() && face_region.size() != num_faces) {
@@ -220,6 +220,9 @@ Completeness ComputeCompleteness(std::span<const std::vector<Eigen::Vector3f>> r
   }
   for (uint8_t r : face_region) {
     if (r >= kNumRegions) throw Error("", "face_region", "region out of range");
+  }
+  if (mask != nullptr && (mask->pieces == nullptr || mask->kept.size() != mask->pieces->size())) {
+    throw Error("", "mask", "must hold one flag per piece");
   }
   const size_t num_methods = reconstructions.size();
   if (options.preview_factor > 0 && options.preview_method >= static_cast<int>(num_methods)) {
@@ -323,6 +326,7 @@ Completeness ComputeCompleteness(std::span<const std::vector<Eigen::Vector3f>> r
       sampler.SamplePatch(patch_tiles[i].second, &samples);
       out.num_samples += samples.size();
       for (size_t s = 0; s < samples.size(); ++s) {
+        if (mask != nullptr && !mask->Keeps(samples.face[s], samples.barycentric[s])) continue;
         const Eigen::Vector3f& p = samples.xyz[s];
         const int64_t lx = Cell(p.x(), inv) - x0, ly = Cell(p.y(), inv) - y0;
         if (lx < 0 || lx >= width || ly < 0 || ly >= width) continue;

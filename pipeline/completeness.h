@@ -22,6 +22,7 @@
 #include <Eigen/Core>
 
 #include "geom/surface_sampler.h"
+#include "pipeline/surface_visibility.h"
 
 namespace scanmerge::pipeline {
 
@@ -82,7 +83,8 @@ struct Completeness {
   std::vector<float> preview_distance;
 };
 
-// Scores every reconstruction against the surface of `sampler`. Each reconstruction is in the
+// Scores every reconstruction against the surface of `sampler`, or the part of it `mask` keeps
+// (when given; its pieces cut the sampler's mesh). Each reconstruction is in the
 // frame of the sampled mesh and already downsampled: VoxelDownsample(points, voxel_size), so that
 // the caller keeps one copy of it and never all the raw clouds at once. `face_region` gives each
 // mesh face's region (< kNumRegions), or is empty (all 0); a ground-truth voxel takes the region
@@ -92,7 +94,8 @@ struct Completeness {
 Completeness ComputeCompleteness(std::span<const std::vector<Eigen::Vector3f>> reconstructions,
                                  const geom::SurfaceSampler& sampler,
                                  std::span<const uint8_t> face_region,
-                                 const CompletenessOptions& options);
+                                 const CompletenessOptions& options,
+                                 const SurfaceMask* mask = nullptr);
 
 struct PrecisionRecall {
   double tau = 0.0;

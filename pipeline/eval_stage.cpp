@@ -25,6 +25,7 @@
 #include "pipeline/json_io.h"
 #include "pipeline/plan_evaluation.h"
 #include "pipeline/scan_set.h"
+#include "pipeline/surface_visibility.h"
 #include "pipeline/truth_csv.h"
 #include "render/image_io.h"
 #include "render/parallel.h"
@@ -680,6 +681,14 @@ void EvalOptions::Check() const {
   if (!(near_scan_radius > 0.0) || !std::isfinite(near_scan_radius)) {
     throw Error("", "near_scan_radius", "must be finite and > 0");
   }
+  if (!(gt_piece_size > 0.0) || !std::isfinite(gt_piece_size)) {
+    throw Error("", "gt_piece_size", "must be finite and > 0");
+  }
+  try {
+    gt_scanner.Check();
+  } catch (const std::invalid_argument& e) {
+    throw Error("", "gt_scanner", e.what());
+  }
   if (threads < 0) throw Error("", "threads", "must be >= 0");
   if (omega_sweep && omega_lg.empty()) throw Error("", "omega_lg", "must not be empty");
   for (int lg : omega_lg) {
@@ -697,6 +706,13 @@ json EvalOptions::ToJson() const {
           {"baselines", baselines},
           {"omega_sweep", omega_sweep},
           {"completeness", completeness},
+          {"gt_scanned_only", gt_scanned_only},
+          {"gt_piece_size", gt_piece_size},
+          {"gt_scanner",
+           {{"min_range", gt_scanner.min_range},
+            {"max_range", gt_scanner.max_range},
+            {"min_elevation_deg", gt_scanner.min_elevation_deg},
+            {"max_elevation_deg", gt_scanner.max_elevation_deg}}},
           {"omega_lg", omega_lg},
           {"merge", merge.ToJson()}};
 }
@@ -1163,6 +1179,15 @@ std::string MarkdownTables(const json& report) {
     md += fmt::format(
         "\n### Reconstruction (Table reconstruction: P(τ) | R(τ) | F(τ) in %, τ = {:.3g} cm)\n\n",
         c["tau"].get<double>() * 100.0);
+    if (c.value("gt_surface", "") == "scanned") {
+      md += fmt::format(
+          "Ground truth: the true surface a laser scanner sees from some ground station ({} "
+          "stations: {:.0f} of {:.0f} m2).\n\n",
+          c["gt_stations"].get<int>(), c["gt_area"].get<double>(), c["surface_area"].get<double>());
+    } else if (c.contains("gt_surface")) {
+      md += fmt::format("Ground truth: the whole true surface ({:.0f} m2).\n\n",
+                        c["surface_area"].get<double>());
+    }
     md += "| Method |";
     std::string sep = "|---|", scans = "| # scans |", measures = "| Measures |";
     for (const json& m : c["methods"]) {
@@ -1458,6 +1483,7 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
       const geom::Mesh mesh = geom::ReadPlyMesh(truth.mesh.string());
       const std::vector<uint8_t> indoor = ReadFaceIndoor(truth.faces, mesh.NumFaces());
       const geom::SurfaceSampler sampler(mesh, *truth.gt_sampling);
+      const std::vector<double> face_areas = mesh.FaceAreas();
       CompletenessOptions completeness_options;
       completeness_options.voxel_size = voxel_size;
       // τ first, then the curve's thresholds: the largest (4 τ) bounds the exact distances.
@@ -1472,8 +1498,27 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
           std::max(1, static_cast<int>(std::lround(kRecallPlyCell / voxel_size)));
       completeness_options.preview_method = std::max(0, present_cloud);
       completeness_options.threads = render::ResolveThreads(options.threads);
-      const Completeness scores =
-          ComputeCompleteness(clouds, sampler, indoor, completeness_options);
+      // The ground truth: what a laser survey from every ground station sees (the paper scores
+      // against laser scans, and drops the aerial SfM points for want of airborne ones), or the
+      // whole true surface.
+      std::optional<SurfacePieces> pieces;
+      SurfaceMask scanned;
+      int num_gt_stations = 0;
+      if (options.gt_scanned_only) {
+        pieces.emplace(mesh, options.gt_piece_size);
+        scanned.pieces = &*pieces;
+        scanned.kept.assign(pieces->size(), 0);
+        const render::RayCaster caster(std::span<const geom::Mesh>(&mesh, 1));
+        for (const auto& [station, centre] :
+             TrueStationCenters(workspace.truth() / "cameras.json")) {
+          for (int32_t k : SeenPieces(caster, *pieces, centre.cast<float>(), options.gt_scanner)) {
+            scanned.kept[k] = 1;
+          }
+          ++num_gt_stations;
+        }
+      }
+      const Completeness scores = ComputeCompleteness(clouds, sampler, indoor, completeness_options,
+                                                      pieces ? &scanned : nullptr);
       const size_t gt_points = scores.num_ground_truth[0] + scores.num_ground_truth[1];
       for (size_t i = 0; i < cm.size(); ++i) {
         CompletenessMethod& m = cm[i];
@@ -1529,6 +1574,11 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
           {"gt_spacing", truth.gt_sampling->spacing},
           {"gt_samples", sampler.NumSamples()},
           {"gt_points", gt_points},
+          {"gt_surface", pieces ? "scanned" : "whole"},
+          {"gt_stations", num_gt_stations},
+          {"surface_area", std::accumulate(face_areas.begin(), face_areas.end(), 0.0)},
+          {"gt_area", pieces ? scanned.KeptArea()
+                             : std::accumulate(face_areas.begin(), face_areas.end(), 0.0)},
           {"recall_ply_cell", completeness_options.preview_factor * voxel_size},
           {"methods", list}};
       WriteCurvePlot(staging / "precision.png", cm, 4 * tau, true);

@@ -13,7 +13,8 @@
 //   Both are brought into the world frame by the best similarity of their camera centres to the
 //   true ones, as Tanks and Temples aligns a reconstruction by its trajectory. The ground truth is
 //   the true mesh sampled at truth/world.json's gt_spacing, streamed (geom::SurfaceSampler), never
-//   stored.
+//   stored; by default only the part a laser scanner sees from some ground station, as the paper's
+//   ground truth is laser scans (and it drops the aerial SfM points for want of airborne ones).
 // - Pose errors of cameras (after that similarity) and of scans against truth.
 //
 // Outputs (eval/, through RunStage): report.json (keys in docs/eval_report.md), report.md (the
@@ -39,6 +40,7 @@
 #include "pipeline/completeness.h"
 #include "pipeline/merge_stage.h"
 #include "pipeline/stage.h"
+#include "pipeline/surface_visibility.h"
 #include "pipeline/workspace.h"
 #include "render/image.h"
 
@@ -223,6 +225,12 @@ struct EvalOptions {
   bool baselines = true;     // the two ICP baselines (ComputeBaseline)
   bool omega_sweep = true;   // Table omega
   bool completeness = true;  // Table reconstruction (the longest part: the dense ground truth)
+  // The completeness ground truth: true, the part of the true surface that a laser scanner with
+  // gt_scanner's reach sees from some ground station (truth/cameras.json's stations), judged in
+  // pieces of gt_piece_size metres (pipeline/surface_visibility.h); false, the whole surface.
+  bool gt_scanned_only = true;
+  double gt_piece_size = 0.25;
+  ScannerReach gt_scanner;
   std::vector<int> omega_lg = {-3, -2, -1, 0, 1, 2, 3};  // lg(r_c)
   MergeOptions merge;                                    // for the sweep and the baselines
   int threads = 0;  // 0: the process default (render::ResolveThreads); results do not depend on it

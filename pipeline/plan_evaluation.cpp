@@ -11,6 +11,7 @@
 #include "geom/ply.h"
 #include "optimize/scan_planner.h"
 #include "pipeline/json_io.h"
+#include "pipeline/surface_visibility.h"
 #include "pipeline/truth_csv.h"
 #include "render/ray_caster.h"
 
@@ -49,36 +50,6 @@ TruthCameras ReadTruthCameras(const fs::path& path) {
   for (const auto& [station, sum_count] : sums)
     truth.station_center[station] = sum_count.first / sum_count.second;
   return truth;
-}
-
-struct FaceSample {
-  Eigen::Vector3f point;
-  int32_t face;
-  double area;  // of the face, the share this sample stands for
-};
-
-std::vector<FaceSample> SampleFaces(const geom::Mesh& mesh, std::span<const double> face_areas,
-                                    double spacing) {
-  std::vector<FaceSample> samples;
-  for (size_t f = 0; f < mesh.NumFaces(); ++f) {
-    const Eigen::Vector3f a = mesh.vertices[mesh.triangles[f][0]];
-    const Eigen::Vector3f b = mesh.vertices[mesh.triangles[f][1]];
-    const Eigen::Vector3f c = mesh.vertices[mesh.triangles[f][2]];
-    const int k = std::max(1, int(std::ceil(std::sqrt(face_areas[f]) / spacing)));
-    const double share = face_areas[f] / (double(k) * k);
-    // Grid cell (i, j) of the barycentric grid holds an upright triangle and, below the diagonal,
-    // an inverted one; their centroids sit at (i + 1/3, j + 1/3) and (i + 2/3, j + 2/3) in steps.
-    for (int i = 0; i < k; ++i) {
-      for (int j = 0; i + j < k; ++j) {
-        for (const float offset : {1.0f / 3.0f, 2.0f / 3.0f}) {
-          if (offset > 0.5f && i + j + 1 >= k) continue;  // no inverted triangle on the edge
-          const float u = (float(i) + offset) / float(k), v = (float(j) + offset) / float(k);
-          samples.push_back({a + u * (b - a) + v * (c - a), int32_t(f), share});
-        }
-      }
-    }
-  }
-  return samples;
 }
 
 // Per face: 1 when it is low-texture or complex (truth/faces.csv).
@@ -144,10 +115,7 @@ std::vector<int> StationsOf(const TruthCameras& truth, const fs::path& truth_cam
 }  // namespace
 
 void PlanEvaluationOptions::Check() const {
-  if (!(std::isfinite(min_range) && std::isfinite(max_range) && min_range >= 0 &&
-        min_range < max_range)) {
-    throw std::invalid_argument("PlanEvaluationOptions: 0 <= min_range < max_range expected");
-  }
+  scanner.Check();
   if (random_trials < 1)
     throw std::invalid_argument("PlanEvaluationOptions: random_trials must be >= 1");
   if (!(std::isfinite(photo_poor_density) && photo_poor_density > 0))
@@ -194,6 +162,10 @@ nlohmann::json PlanEvaluation::ToJson() const {
           {"photo_poor_area", photo_poor_area},
           {"photo_poor_density", photo_poor_density},
           {"rows", table}};
+}
+
+std::map<int, Eigen::Vector3d> TrueStationCenters(const fs::path& truth_cameras) {
+  return ReadTruthCameras(truth_cameras).station_center;
 }
 
 std::vector<int> WorldStationsOfImages(const fs::path& truth_cameras,
@@ -254,48 +226,27 @@ PlanEvaluation EvaluatePlan(const Workspace& workspace,
     if (photo_poor[f]) evaluation.photo_poor_area += face_areas[f];
   }
 
-  // What each potential station's scan would see on the true mesh, on points spread over every
-  // face: a face of area a gets k^2 samples, k = ceil(sqrt(a) / sample_spacing) (at least one: its
-  // centre), at the centroids of the k^2 triangles of its barycentric grid, each standing for
-  // a / k^2 of it. A sample is seen when the segment from the scanner reaches it unoccluded, within
-  // range. Per face, not per ray of a sampling, so the many tiny faces of complex structure count
-  // exactly; by area, so a large wall counts as far as it is seen, not whole or not at all by its
-  // centre.
-  const std::vector<FaceSample> samples = SampleFaces(mesh, face_areas, options.sample_spacing);
+  // What each potential station's scan would see of the true mesh, piece by piece.
+  const SurfacePieces pieces(mesh, options.sample_spacing);
   const render::RayCaster caster(std::span<const geom::Mesh>(&mesh, 1));
   std::vector<std::vector<int32_t>> seen(num_potential);
-  std::vector<render::Ray> rays(samples.size());
-  std::vector<render::Hit> hits(samples.size());
   for (int i = 0; i < num_potential; ++i) {
-    const Eigen::Vector3f origin = cameras.station_center.at(world_of[i]).cast<float>();
-    for (size_t k = 0; k < rays.size(); ++k) {
-      rays[k].origin = origin;
-      rays[k].direction = samples[k].point - origin;  // t = 1 at the sample
-      rays[k].t_near = 0.0f;
-      rays[k].t_far = 1.0f + 1e-4f;
-    }
-    caster.Intersect(rays, hits);
-    for (size_t k = 0; k < rays.size(); ++k) {
-      const double range = rays[k].direction.norm();
-      if (range < options.min_range || range > options.max_range || !hits[k].valid()) continue;
-      // Its own face, or another one touching the sample (a shared edge, rounding).
-      if (hits[k].prim_id == uint32_t(samples[k].face) || hits[k].t > 1.0f - 1e-4f)
-        seen[i].push_back(int32_t(k));
-    }
+    seen[i] = SeenPieces(caster, pieces, cameras.station_center.at(world_of[i]).cast<float>(),
+                         options.scanner);
   }
   auto evaluate = [&](const std::string& method, const std::vector<int>& picks) {
     PlanEvaluationRow row;
     row.method = method;
     row.num_scans = int(picks.size());
-    std::vector<uint8_t> covered(samples.size(), 0);
+    std::vector<uint8_t> covered(pieces.size(), 0);
     for (int i : picks) {
       row.world_stations.push_back(world_of[i]);
       for (int32_t k : seen[i]) covered[k] = 1;
     }
     // A face counts by the share of it that is seen.
     std::vector<double> seen_area(mesh.NumFaces(), 0.0);
-    for (size_t k = 0; k < samples.size(); ++k) {
-      if (covered[k]) seen_area[samples[k].face] += samples[k].area;
+    for (size_t k = 0; k < pieces.size(); ++k) {
+      if (covered[k]) seen_area[pieces.face(k)] += pieces.area(k);
     }
     double all = 0.0, hard_seen = 0.0, area = 0.0, hard_area = 0.0, photo_poor_area = 0.0;
     for (size_t f = 0; f < seen_area.size(); ++f) {

@@ -1,20 +1,20 @@
 // How good a plan is, on a synthetic world's truth (truth/mesh.ply, truth/faces.csv,
 // truth/cameras.json): the share of hard faces (low texture or complex structure) and of all faces
-// seen by some scan within range, by count and by area, for the planned stations and for random,
-// uniform (farthest point) and pure max-coverage selections of as many scans from the same
-// potential locations (issue 4's table), and of the photo-poor surface: the faces where the
-// image-based reconstruction has fewer than `photo_poor_density` SfM points per m2
-// (truth/points.csv names each SfM point's true face), i.e. where the images failed, the surface
-// the paper's A_i looks for (plain walls, dark halls; on `small` every dim interior is photo-poor
-// whatever its material, and the labels call few of those faces hard). Each face is sampled every
-// `sample_spacing` and counts by the share of it seen: a sample is seen from a station when the
-// segment from the scanner (the station's true camera centre) reaches it unoccluded, within the
-// scanner's range; the scanner's elevation limits are not modelled. The potential locations are
-// SfM stations; each maps to the world station its images were taken at (by image name in
-// truth/cameras.json).
+// seen by some scan, by count and by area, for the planned stations and for random, uniform
+// (farthest point) and pure max-coverage selections of as many scans from the same potential
+// locations (issue 4's table), and of the photo-poor surface: the faces where the image-based
+// reconstruction has fewer than `photo_poor_density` SfM points per m2 (truth/points.csv names
+// each SfM point's true face), i.e. where the images failed, the surface the paper's A_i looks for
+// (plain walls, dark halls; on `small` every dim interior is photo-poor whatever its material, and
+// the labels call few of those faces hard). What a scan sees is counted piece by piece
+// (pipeline/surface_visibility.h, pieces of `sample_spacing`) from the station's true camera centre
+// (the scanner stands where the tripod stood), and a face counts by the share of it seen. The
+// potential locations are SfM stations; each maps to the world station its images were taken at
+// (by image name in truth/cameras.json).
 #pragma once
 
 #include <filesystem>
+#include <map>
 #include <span>
 #include <string>
 #include <vector>
@@ -22,23 +22,23 @@
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
 
+#include "pipeline/surface_visibility.h"
 #include "pipeline/workspace.h"
 
 namespace scanmerge::pipeline {
 
 struct PlanEvaluationOptions {
-  double min_range = 0.4;    // m, the simulated scanner's (sim/laser_scanner.h)
-  double max_range = 120.0;  // m
-  int random_trials = 20;    // the random baseline is the mean over this many draws
+  ScannerReach scanner;    // the simulated scanner's range and elevation limits
+  int random_trials = 20;  // the random baseline is the mean over this many draws
   // SfM points per m2 below which a true face is photo-poor: plaster, the low-texture material,
   // gets ~0.3 on `small`, textured materials 1 to 50.
   double photo_poor_density = 0.5;
-  // m between the points a face is sampled at to tell how much of it a scan sees.
+  // m: the size of the pieces a face is cut into to tell how much of it a scan sees.
   double sample_spacing = 0.25;
   uint64_t seed = 1;
 
-  // Throws std::invalid_argument for ranges not 0 <= min < max (finite), trials < 1, and a density
-  // or spacing not finite and > 0.
+  // Throws std::invalid_argument for a scanner that fails Check(), trials < 1, and a density or
+  // spacing not finite and > 0.
   void Check() const;
 };
 
@@ -65,6 +65,10 @@ struct PlanEvaluation {
   std::string Table() const;
   nlohmann::json ToJson() const;
 };
+
+// Each world station's centre: the mean true centre of its ground images (truth/cameras.json,
+// world frame). Throws scanmerge::Error when the file is missing or malformed.
+std::map<int, Eigen::Vector3d> TrueStationCenters(const std::filesystem::path& truth_cameras);
 
 // For each group of image names, the world station (truth/cameras.json "station") most of them
 // were taken at. Throws scanmerge::Error when the file is missing or malformed, or no image of a

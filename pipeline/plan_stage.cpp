@@ -394,8 +394,11 @@ PlanStageSummary RunPlanStage(const Workspace& workspace, const PlanStageOptions
                      {"roof_distance", options.roof_distance},
                      {"roof_fraction", options.roof_fraction},
                      {"evaluation",
-                      {{"min_range", options.evaluation.min_range},
-                       {"max_range", options.evaluation.max_range},
+                      {{"min_range", options.evaluation.scanner.min_range},
+                       {"max_range", options.evaluation.scanner.max_range},
+                       {"min_elevation_deg", options.evaluation.scanner.min_elevation_deg},
+                       {"max_elevation_deg", options.evaluation.scanner.max_elevation_deg},
+                       {"sample_spacing", options.evaluation.sample_spacing},
                        {"random_trials", options.evaluation.random_trials},
                        {"photo_poor_density", options.evaluation.photo_poor_density},
                        {"seed", options.evaluation.seed}}}};

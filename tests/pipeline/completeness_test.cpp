@@ -168,6 +168,30 @@ TEST(Completeness, KnownPrecisionRecallAndFscore) {
     EXPECT_TRUE(std::isinf(c.methods[0].reconstruction_to_gt[i]));
 }
 
+// With a mask the ground truth is the part kept: here square A alone (the pieces of its two
+// faces), so the same reconstruction recalls all of it.
+TEST(Completeness, MaskKeepsPartOfTheSurface) {
+  const geom::Mesh mesh = Squares({{0, 0, 0}, {2, 0, 0}}, 1.0f);
+  const geom::SurfaceSampler sampler(mesh, Sampling(0.01));
+  std::vector<std::vector<Eigen::Vector3f>> rec(1);
+  for (int j = 0; j < 50; ++j) {
+    for (int i = 0; i < 50; ++i) rec[0].emplace_back(0.01f + 0.02f * i, 0.01f + 0.02f * j, 0.0f);
+  }
+  const CompletenessOptions options = Options({0.04}, 0.5, 2);
+  const Completeness whole = ComputeCompleteness(rec, sampler, {}, options);
+  const SurfacePieces pieces(mesh, 0.3);
+  SurfaceMask mask{&pieces, std::vector<uint8_t>(pieces.size(), 0)};
+  for (size_t k = 0; k < pieces.size(); ++k) mask.kept[k] = pieces.face(k) < 2;
+  EXPECT_NEAR(mask.KeptArea(), 1.0, 1e-9);
+  const Completeness kept = ComputeCompleteness(rec, sampler, {}, options, &mask);
+  EXPECT_NEAR(double(kept.num_ground_truth[0]) / whole.num_ground_truth[0], 0.5, 0.01);
+  EXPECT_DOUBLE_EQ(ScoreAt(kept, 0, 0).recall, 1.0);
+  EXPECT_NEAR(ScoreAt(whole, 0, 0).recall, 0.5, 0.01);
+  EXPECT_DOUBLE_EQ(ScoreAt(kept, 0, 0).precision, 1.0);
+  mask.kept.pop_back();
+  EXPECT_THROW(ComputeCompleteness(rec, sampler, {}, options, &mask), Error);
+}
+
 TEST(Completeness, ShiftedCopyIsFoundAtTheShift) {
   // The ground truth's own voxels lifted 8 cm: every distance is 8 cm both ways, so nothing is
   // found at τ = 4 cm and everything at 10 cm.

@@ -13,10 +13,8 @@
 // it instead of simulating one (saves about 3 minutes).
 #include <cstdlib>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <optional>
-#include <sstream>
 
 #include <gtest/gtest.h>
 
@@ -24,6 +22,7 @@
 #include "optimize/umeyama.h"
 #include "pipeline/correspondences.h"
 #include "pipeline/json_io.h"
+#include "pipeline/truth_csv.h"
 #include "test_util.h"
 
 namespace scanmerge::pipeline {
@@ -42,25 +41,9 @@ void RunCli(const std::string& args) {
   std::printf("$ scanmerge %s\n%s", args.c_str(), output.c_str());
 }
 
-struct TruePoint {
-  Eigen::Vector3d world;
-  bool consistent = false;
-};
-
 std::map<uint64_t, TruePoint> ReadPointTruth(const fs::path& path) {
-  std::ifstream in(path);
-  std::string line;
-  std::getline(in, line);  // header: point3D_id,x,y,z,face,consistent
   std::map<uint64_t, TruePoint> out;
-  while (std::getline(in, line)) {
-    std::stringstream row(line);
-    std::string cell[6];
-    for (std::string& c : cell) std::getline(row, c, ',');
-    TruePoint p;
-    p.world = {std::stod(cell[1]), std::stod(cell[2]), std::stod(cell[3])};
-    p.consistent = cell[5] == "1";
-    out.emplace(std::stoull(cell[0]), p);
-  }
+  for (const TruePoint& point : ReadTruePoints(path)) out.emplace(point.point3D_id, point);
   return out;
 }
 

@@ -280,7 +280,9 @@ TEST(PlanEvaluation, KnownAnswerOnTheHall) {
   PlanEvaluationOptions options;
   // The ground faces are 800 m2 each: face 0 (2 points) is above this density, face 1 below.
   options.photo_poor_density = 2.0 / 1000;
-  // The station in the hall alone sees every hard face (its 12) and nothing else.
+  // A scanner that sees straight down: the station in the hall alone sees every hard face (its 12)
+  // and nothing else.
+  options.scanner.min_elevation_deg = -90;
   const std::vector<int> planned = {3};
   const PlanEvaluation evaluation =
       EvaluatePlan(ws, positions, images, sets, areas, planned, options);
@@ -306,12 +308,21 @@ TEST(PlanEvaluation, KnownAnswerOnTheHall) {
   EXPECT_NE(evaluation.Table().find("max-coverage"), std::string::npos);
   EXPECT_EQ(evaluation.ToJson()["rows"].size(), 4u);
 
+  // The simulated scanner looks down to -55 degrees only: from 1.49 m above the hall's floor it
+  // misses the disc within 1.49 tan(35 deg) of its foot.
+  options.scanner.min_elevation_deg = -55;
+  const double hole = M_PI * std::pow(1.49 * std::tan(35 * M_PI / 180), 2);  // 3.42 m2
+  const PlanEvaluation limited = EvaluatePlan(ws, positions, images, sets, areas, planned, options);
+  EXPECT_NEAR(limited.rows[0].hard_area_share, 1 - hole / hall_area, 0.003);
+
   // A face counts by how much of it a scan sees. From (-10, -10, 1.5), below the roof, the hall
   // hides the ground behind it: top-down, its footprint and the wedge between the rays through
   // its corners (-3, 3) and (3, -3), which leave the ground square at (6.15, 20) and (20, 6.15).
   // Shoelace over (-3, -3), (3, -3), (20, 80 / 13), (20, 20), (80 / 13, 20), (-3, 3).
   const double shadow = 0.5 * (36 + 2 * (3 * 80.0 / 13 + 60) + 2 * (400 - 20 * 80.0 / 13));
-  const double ground_seen = 1 - shadow / 1600;  // 0.767
+  // And the disc at its foot, under -55 degrees.
+  const double foot = M_PI * std::pow(1.5 * std::tan(35 * M_PI / 180), 2);
+  const double ground_seen = 1 - (shadow + foot) / 1600;  // 0.765
   const PlanEvaluation outdoor =
       EvaluatePlan(ws, positions, images, sets, areas, std::vector<int>{0}, options);
   EXPECT_EQ(outdoor.rows[0].world_stations, std::vector<int>{10});
@@ -319,7 +330,7 @@ TEST(PlanEvaluation, KnownAnswerOnTheHall) {
   const double walls = 2 * 6 * 3.99;
   EXPECT_NEAR(outdoor.rows[0].hard_share, 4.0 / 12, 1e-9);
   EXPECT_NEAR(outdoor.rows[0].hard_area_share, walls / hall_area, 1e-6);
-  EXPECT_NEAR(outdoor.rows[0].all_share, (4 + 2 * ground_seen) / 14, 0.002);
+  EXPECT_NEAR(outdoor.rows[0].all_share, (4 + 2 * ground_seen) / 14, 0.0005);
   EXPECT_NEAR(outdoor.rows[0].all_area_share, (walls + 1600 * ground_seen) / (1600 + hall_area),
               0.002);
 
