@@ -92,6 +92,27 @@ double Rms(const std::vector<double>& values) {
   return std::sqrt(sum / values.size());
 }
 
+// A scan a result is measured in: its estimated and true frames.
+struct MeasuringScan {
+  const std::string* name;
+  geom::Sim3 scan_from_sfm;
+  geom::Rigid3 scan_from_world;
+  Eigen::Vector3d origin_in_world;
+};
+
+// Throws scanmerge::Error for a scan truth/scans.json lacks.
+std::vector<MeasuringScan> MeasuringScans(const ScanPoses& sfm_from_scan, const EvalTruth& truth) {
+  std::vector<MeasuringScan> scans;
+  for (const auto& [name, sim] : sfm_from_scan) {
+    auto it = truth.world_from_scan.find(name);
+    if (it == truth.world_from_scan.end()) {
+      throw Error("truth/scans.json", name, "no true pose for this scan");
+    }
+    scans.push_back({&name, sim.Inverse(), it->second.Inverse(), it->second.translation});
+  }
+  return scans;
+}
+
 double Median(std::vector<double> values) {
   if (values.empty()) return 0.0;
   const size_t mid = values.size() / 2;
@@ -240,20 +261,7 @@ MergingAccuracy ComputeMergingAccuracy(const geom::Reconstruction& model,
                                        const ScanPoses& sfm_from_scan, const EvalTruth& truth,
                                        const PairVisibility* visibility) {
   if (sfm_from_scan.empty()) throw Error("", "scans", "no registered scan to measure in");
-  struct Candidate {
-    const std::string* name;
-    geom::Sim3 scan_from_sfm;
-    geom::Rigid3 scan_from_world;
-    Eigen::Vector3d origin_in_world;
-  };
-  std::vector<Candidate> scans;
-  for (const auto& [name, sim] : sfm_from_scan) {
-    auto it = truth.world_from_scan.find(name);
-    if (it == truth.world_from_scan.end()) {
-      throw Error("truth/scans.json", name, "no true pose for this scan");
-    }
-    scans.push_back({&name, sim.Inverse(), it->second.Inverse(), it->second.translation});
-  }
+  const std::vector<MeasuringScan> scans = MeasuringScans(sfm_from_scan, truth);
   MergingAccuracy accuracy;
   std::vector<double> all, indoor, outdoor;
   for (size_t i = 0; i < truth.reference_pairs.size(); ++i) {
@@ -265,8 +273,8 @@ MergingAccuracy ComputeMergingAccuracy(const geom::Reconstruction& model,
     }
     // The nearest scan (by its true origin) that saw the point: the scan a surveyor would pick
     // the laser point in.
-    const Candidate* best = nullptr;
-    for (const Candidate& c : scans) {
+    const MeasuringScan* best = nullptr;
+    for (const MeasuringScan& c : scans) {
       if (visibility != nullptr) {
         auto it = visibility->find(*c.name);
         if (it == visibility->end() || !it->second.at(i)) continue;
@@ -297,26 +305,14 @@ MergingAccuracy ComputeMergingAccuracy(const geom::Reconstruction& model,
 NearScanAccuracy ComputeNearScanAccuracy(const geom::Reconstruction& model,
                                          const ScanPoses& sfm_from_scan, const EvalTruth& truth,
                                          double radius) {
-  struct Candidate {
-    geom::Sim3 scan_from_sfm;
-    geom::Rigid3 scan_from_world;
-    Eigen::Vector3d origin_in_world;
-  };
-  std::vector<Candidate> scans;
-  for (const auto& [name, sim] : sfm_from_scan) {
-    auto it = truth.world_from_scan.find(name);
-    if (it == truth.world_from_scan.end()) {
-      throw Error("truth/scans.json", name, "no true pose for this scan");
-    }
-    scans.push_back({sim.Inverse(), it->second.Inverse(), it->second.translation});
-  }
+  const std::vector<MeasuringScan> scans = MeasuringScans(sfm_from_scan, truth);
   std::vector<double> errors;
   for (const geom::Point3D& point : model.points3D) {
     const auto truth_it = truth.sfm_point_world.find(point.point3D_id);
     if (truth_it == truth.sfm_point_world.end()) continue;
     const Eigen::Vector3d& world = truth_it->second;
-    const Candidate* best = nullptr;
-    for (const Candidate& c : scans) {
+    const MeasuringScan* best = nullptr;
+    for (const MeasuringScan& c : scans) {
       if (best == nullptr || (c.origin_in_world - world).squaredNorm() <
                                  (best->origin_in_world - world).squaredNorm()) {
         best = &c;
@@ -1168,9 +1164,12 @@ std::string MarkdownTables(const json& report) {
     if (sweep.contains("adaptive")) {
       const json& a = sweep["adaptive"];
       md += fmt::format(
-          "\nAdaptive ω (Eq. cost, lg(r_c) = 0): {}, rank {} of {} ({}).\n",
+          "\nAdaptive ω (Eq. cost, lg(r_c) = 0): {}, rank {} of {} ({}){}.\n",
           Mm(a["rms"].get<double>()), a["rank"].get<int>(), sweep["entries"].size(),
-          a["within_best_two"].get<bool>() ? "within the best two" : "NOT within the best two");
+          a["within_best_two"].get<bool>() ? "within the best two" : "NOT within the best two",
+          a.contains("near_scan_rank")
+              ? fmt::format("; near scans rank {}", a["near_scan_rank"].get<int>())
+              : "");
     }
   }
   // Table reconstruction.
@@ -1361,13 +1360,17 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
       }
       for (const SweepEntry& e : entries) {
         if (e.lg != 0) continue;
-        int rank = 1;
-        for (const SweepEntry& other : entries) rank += other.accuracy.rms < e.accuracy.rms;
+        int rank = 1, near_scan_rank = 1;
+        for (const SweepEntry& other : entries) {
+          rank += other.accuracy.rms < e.accuracy.rms;
+          near_scan_rank += other.near_scan.median < e.near_scan.median;
+        }
         sweep["adaptive"] = {{"lg_rc", 0},
                              {"omega", e.omega},
                              {"rms", e.accuracy.rms},
                              {"rank", rank},
                              {"within_best_two", rank <= 2}};
+        if (!truth.sfm_point_world.empty()) sweep["adaptive"]["near_scan_rank"] = near_scan_rank;
       }
       report["omega_sweep"] = sweep;
     }

@@ -120,8 +120,8 @@ void PlanEvaluationOptions::Check() const {
     throw std::invalid_argument("PlanEvaluationOptions: random_trials must be >= 1");
   if (!(std::isfinite(photo_poor_density) && photo_poor_density > 0))
     throw std::invalid_argument("PlanEvaluationOptions: photo_poor_density must be finite and > 0");
-  if (!(std::isfinite(sample_spacing) && sample_spacing > 0))
-    throw std::invalid_argument("PlanEvaluationOptions: sample_spacing must be finite and > 0");
+  if (!(std::isfinite(piece_size) && piece_size > 0))
+    throw std::invalid_argument("PlanEvaluationOptions: piece_size must be finite and > 0");
 }
 
 std::string PlanEvaluation::Table() const {
@@ -227,7 +227,7 @@ PlanEvaluation EvaluatePlan(const Workspace& workspace,
   }
 
   // What each potential station's scan would see of the true mesh, piece by piece.
-  const SurfacePieces pieces(mesh, options.sample_spacing);
+  const SurfacePieces pieces(mesh, options.piece_size);
   const render::RayCaster caster(std::span<const geom::Mesh>(&mesh, 1));
   std::vector<std::vector<int32_t>> seen(num_potential);
   for (int i = 0; i < num_potential; ++i) {

@@ -7,7 +7,7 @@
 // each SfM point's true face), i.e. where the images failed, the surface the paper's A_i looks for
 // (plain walls, dark halls; on `small` every dim interior is photo-poor whatever its material, and
 // the labels call few of those faces hard). What a scan sees is counted piece by piece
-// (pipeline/surface_visibility.h, pieces of `sample_spacing`) from the station's true camera centre
+// (pipeline/surface_visibility.h, pieces of `piece_size`) from the station's true camera centre
 // (the scanner stands where the tripod stood), and a face counts by the share of it seen. The
 // potential locations are SfM stations; each maps to the world station its images were taken at
 // (by image name in truth/cameras.json).
@@ -34,7 +34,7 @@ struct PlanEvaluationOptions {
   // gets ~0.3 on `small`, textured materials 1 to 50.
   double photo_poor_density = 0.5;
   // m: the size of the pieces a face is cut into to tell how much of it a scan sees.
-  double sample_spacing = 0.25;
+  double piece_size = 0.25;
   uint64_t seed = 1;
 
   // Throws std::invalid_argument for a scanner that fails Check(), trials < 1, and a density or

@@ -398,7 +398,7 @@ PlanStageSummary RunPlanStage(const Workspace& workspace, const PlanStageOptions
                        {"max_range", options.evaluation.scanner.max_range},
                        {"min_elevation_deg", options.evaluation.scanner.min_elevation_deg},
                        {"max_elevation_deg", options.evaluation.scanner.max_elevation_deg},
-                       {"sample_spacing", options.evaluation.sample_spacing},
+                       {"piece_size", options.evaluation.piece_size},
                        {"random_trials", options.evaluation.random_trials},
                        {"photo_poor_density", options.evaluation.photo_poor_density},
                        {"seed", options.evaluation.seed}}}};
