@@ -704,11 +704,7 @@ json EvalOptions::ToJson() const {
           {"completeness", completeness},
           {"gt_scanned_only", gt_scanned_only},
           {"gt_piece_size", gt_piece_size},
-          {"gt_scanner",
-           {{"min_range", gt_scanner.min_range},
-            {"max_range", gt_scanner.max_range},
-            {"min_elevation_deg", gt_scanner.min_elevation_deg},
-            {"max_elevation_deg", gt_scanner.max_elevation_deg}}},
+          {"gt_scanner", gt_scanner.ToJson()},
           {"omega_lg", omega_lg},
           {"merge", merge.ToJson()}};
 }

@@ -67,6 +67,13 @@ void ScannerReach::Check() const {
   }
 }
 
+nlohmann::json ScannerReach::ToJson() const {
+  return {{"min_range", min_range},
+          {"max_range", max_range},
+          {"min_elevation_deg", min_elevation_deg},
+          {"max_elevation_deg", max_elevation_deg}};
+}
+
 std::vector<int32_t> SeenPieces(const render::RayCaster& caster, const SurfacePieces& pieces,
                                 const Eigen::Vector3f& origin, const ScannerReach& reach) {
   reach.Check();

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <nlohmann/json.hpp>
 
 #include "geom/mesh.h"
 #include "render/ray_caster.h"
@@ -60,6 +61,7 @@ struct ScannerReach {
   // Throws std::invalid_argument unless 0 <= min_range < max_range and -90 <= min <= max <= 90
   // (finite).
   void Check() const;
+  nlohmann::json ToJson() const;
 };
 
 // The pieces a scanner at `origin` (z up) sees, ascending. `caster` holds the mesh alone, as
