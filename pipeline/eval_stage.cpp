@@ -1499,23 +1499,24 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
       completeness_options.threads = render::ResolveThreads(options.threads);
       // The ground truth: what a laser survey from every ground station sees (the paper scores
       // against laser scans, and drops the aerial SfM points for want of airborne ones), or the
-      // whole true surface.
+      // whole true surface, asked for or when the world has no ground station.
       std::optional<SurfacePieces> pieces;
       SurfaceMask scanned;
-      int num_gt_stations = 0;
-      if (options.gt_scanned_only) {
+      const std::map<int, Eigen::Vector3d> stations =
+          options.gt_scanned_only ? TrueStationCenters(workspace.truth() / "cameras.json")
+                                  : std::map<int, Eigen::Vector3d>();
+      if (!stations.empty()) {
         pieces.emplace(mesh, options.gt_piece_size);
         scanned.pieces = &*pieces;
         scanned.kept.assign(pieces->size(), 0);
         const render::RayCaster caster(std::span<const geom::Mesh>(&mesh, 1));
-        for (const auto& [station, centre] :
-             TrueStationCenters(workspace.truth() / "cameras.json")) {
+        for (const auto& [station, centre] : stations) {
           for (int32_t k : SeenPieces(caster, *pieces, centre.cast<float>(), options.gt_scanner)) {
             scanned.kept[k] = 1;
           }
-          ++num_gt_stations;
         }
       }
+      const int num_gt_stations = pieces ? int(stations.size()) : 0;
       const Completeness scores = ComputeCompleteness(clouds, sampler, indoor, completeness_options,
                                                       pieces ? &scanned : nullptr);
       const size_t gt_points = scores.num_ground_truth[0] + scores.num_ground_truth[1];

@@ -41,8 +41,8 @@ size_t SurfacePieces::PieceAt(uint32_t face, const Eigen::Vector2f& uv) const {
   const int k = k_[face];
   const float u = std::clamp(uv.x(), 0.0f, 1.0f) * float(k);
   const float v = std::clamp(uv.y(), 0.0f, 1.0f) * float(k);
-  int i = std::min(k - 1, int(u));
-  int j = std::min(k - 1 - i, int(v));
+  const int i = std::min(k - 1, int(u));
+  const int j = std::min(k - 1 - i, int(v));
   const bool inverted = (u - float(i)) + (v - float(j)) > 1.0f && i + j + 1 < k;
   // Rows before i hold 2 (k - r) - 1 pieces each: 2 i k - i^2 in all.
   return first_[face] + size_t(2 * i * k - i * i + 2 * j + (inverted ? 1 : 0));

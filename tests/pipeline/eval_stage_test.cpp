@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <map>
 #include <string>
 
 #include <fmt/format.h>
@@ -15,6 +16,7 @@
 #include "pipeline/completeness.h"
 #include "pipeline/correspondences.h"
 #include "pipeline/json_io.h"
+#include "pipeline/plan_evaluation.h"
 #include "render/image_io.h"
 #include "test_util.h"
 
@@ -486,6 +488,12 @@ TEST_F(EvalStageTest, StageWritesTheReportWithKnownValues) {
   const json& completeness = report["completeness"];
   EXPECT_DOUBLE_EQ(completeness["tau"].get<double>(), 0.04);
   EXPECT_DOUBLE_EQ(completeness["gt_spacing"].get<double>(), 0.01);
+  // The ground truth is what the 3 ground stations' scanners see: the whole plane, all 16 m2 of it
+  // in front of them (the image sets match the whole-surface reference below).
+  EXPECT_EQ(completeness["gt_surface"], "scanned");
+  EXPECT_EQ(completeness["gt_stations"].get<int>(), 3);
+  EXPECT_NEAR(completeness["gt_area"].get<double>(), 16.0, 1e-9);
+  EXPECT_NEAR(completeness["surface_area"].get<double>(), 16.0, 1e-9);
   EXPECT_EQ(completeness["gt_points"].get<size_t>(), GroundTruthVoxels().size());
   EXPECT_NEAR(completeness["gt_samples"].get<double>(), 16 / 1e-4, 400);
   // The SfM points: the reference points, point 1 lifted 0.2 m in the fine model.
@@ -557,6 +565,46 @@ TEST_F(EvalStageTest, StageWritesTheReportWithKnownValues) {
 
   // Unchanged inputs: skipped.
   EXPECT_EQ(RunEvalStage(workspace, Options(), false), StageOutcome::kSkipped);
+}
+
+// A scanner reaching 3 m sees only the parts of the plane that close to a ground station: the
+// ground truth shrinks to them (the area counted here on a fine grid), and with the whole surface
+// asked for it is all 16 m2 again.
+TEST_F(EvalStageTest, GroundTruthIsWhatTheStationsScannersReach) {
+  const Workspace workspace(root_);
+  EvalOptions options = Options();
+  options.gt_scanner.max_range = 3.0;
+  EvalSummary summary;
+  ASSERT_EQ(RunEvalStage(workspace, options, false, &summary), StageOutcome::kRan);
+  // The scanners stand at the stations' true centres as truth/cameras.json has them.
+  const std::map<int, Eigen::Vector3d> stations =
+      TrueStationCenters(root_ / "truth" / "cameras.json");
+  ASSERT_EQ(stations.size(), 3u);
+  double reached = 0.0;
+  for (int j = 0; j < 400; ++j) {
+    for (int i = 0; i < 400; ++i) {
+      const Eigen::Vector3d p(0.005 + 0.01 * i, 0.005 + 0.01 * j, 0.0);
+      bool seen = false;
+      for (const auto& [id, centre] : stations) seen = seen || (p - centre).norm() <= 3.0;
+      reached += seen ? 1e-4 : 0.0;
+    }
+  }
+  ASSERT_GT(reached, 1.0);  // a part of the plane, not all of it
+  ASSERT_LT(reached, 4.0);
+  const json scanned = summary.report["completeness"];
+  EXPECT_EQ(scanned["gt_surface"], "scanned");
+  EXPECT_NEAR(scanned["gt_area"].get<double>(), reached, 0.3);
+
+  options.gt_scanned_only = false;
+  ASSERT_EQ(RunEvalStage(workspace, options, false, &summary), StageOutcome::kRan);
+  const json whole = summary.report["completeness"];
+  EXPECT_EQ(whole["gt_surface"], "whole");
+  EXPECT_NEAR(whole["gt_area"].get<double>(), 16.0, 1e-9);
+  // The voxels of the ground truth follow its area.
+  EXPECT_NEAR(scanned["gt_points"].get<double>() / whole["gt_points"].get<double>(),
+              scanned["gt_area"].get<double>() / 16.0, 0.02);
+  EXPECT_NE(summary.markdown.find("Ground truth: the whole true surface (16 m2)"),
+            std::string::npos);
 }
 
 TEST_F(EvalStageTest, BadInputNamesTheFileAndWritesNothing) {
