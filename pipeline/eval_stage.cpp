@@ -324,9 +324,11 @@ NearScanAccuracy ComputeNearScanAccuracy(const geom::Reconstruction& model,
   NearScanAccuracy accuracy;
   accuracy.num_points = static_cast<int>(errors.size());
   if (errors.empty()) return accuracy;
-  std::sort(errors.begin(), errors.end());
   accuracy.median = Median(errors);
-  accuracy.p90 = errors[std::min(errors.size() - 1, size_t(0.9 * double(errors.size())))];
+  const auto p90 =
+      errors.begin() + std::min(errors.size() - 1, size_t(0.9 * double(errors.size())));
+  std::nth_element(errors.begin(), p90, errors.end());
+  accuracy.p90 = *p90;
   return accuracy;
 }
 
@@ -1483,6 +1485,7 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
       const std::vector<uint8_t> indoor = ReadFaceIndoor(truth.faces, mesh.NumFaces());
       const geom::SurfaceSampler sampler(mesh, *truth.gt_sampling);
       const std::vector<double> face_areas = mesh.FaceAreas();
+      const double surface_area = std::accumulate(face_areas.begin(), face_areas.end(), 0.0);
       CompletenessOptions completeness_options;
       completeness_options.voxel_size = voxel_size;
       // τ first, then the curve's thresholds: the largest (4 τ) bounds the exact distances.
@@ -1576,9 +1579,8 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
           {"gt_points", gt_points},
           {"gt_surface", pieces ? "scanned" : "whole"},
           {"gt_stations", num_gt_stations},
-          {"surface_area", std::accumulate(face_areas.begin(), face_areas.end(), 0.0)},
-          {"gt_area", pieces ? scanned.KeptArea()
-                             : std::accumulate(face_areas.begin(), face_areas.end(), 0.0)},
+          {"surface_area", surface_area},
+          {"gt_area", pieces ? scanned.KeptArea() : surface_area},
           {"recall_ply_cell", completeness_options.preview_factor * voxel_size},
           {"methods", list}};
       WriteCurvePlot(staging / "precision.png", cm, 4 * tau, true);

@@ -64,4 +64,11 @@ inline std::string RunCommand(const std::string& command, int* exit_code) {
   return output;
 }
 
+#ifdef SCANMERGE_EXE
+// Runs the scanmerge executable with `args`, as RunCommand.
+inline std::string RunScanmerge(const std::string& args, int* exit_code) {
+  return RunCommand(std::string(SCANMERGE_EXE) + " " + args, exit_code);
+}
+#endif
+
 }  // namespace scanmerge::testing

@@ -17,21 +17,18 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string RunCli(const std::string& args, int* exit_code) {
-  return testing::RunCommand(std::string(SCANMERGE_EXE) + " " + args, exit_code);
-}
-
 TEST(PlanBaselinesSlow, PlannerBeatsRandomAndUniformOnTheSmallWorld) {
   testing::ScopedTempDir dir;
   const std::string ws = dir.File("ws");
   int code = 0;
-  std::string out = RunCli("sim --scale small --out " + ws, &code);
+  std::string out = testing::RunScanmerge("sim --scale small --out " + ws, &code);
   ASSERT_EQ(code, 0) << out;
-  out = RunCli("mesh --workspace " + ws, &code);
+  out = testing::RunScanmerge("mesh --workspace " + ws, &code);
   ASSERT_EQ(code, 0) << out;
   for (const char* tc : {"0.0625", "0.125", "0.25"}) {
     SCOPED_TRACE(tc);
-    out = RunCli(std::string("plan --force --tc ") + tc + " --workspace " + ws, &code);
+    out =
+        testing::RunScanmerge(std::string("plan --force --tc ") + tc + " --workspace " + ws, &code);
     ASSERT_EQ(code, 0) << out;
     std::printf("t_c = %s\n%s", tc, out.substr(out.find("coverage of the true mesh")).c_str());
     std::ifstream in(fs::path(ws) / "plan" / "baselines.json");

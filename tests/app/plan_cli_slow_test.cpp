@@ -16,10 +16,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string RunCli(const std::string& args, int* exit_code) {
-  return testing::RunCommand(std::string(SCANMERGE_EXE) + " " + args, exit_code);
-}
-
 nlohmann::json ReadJson(const fs::path& path) {
   std::ifstream in(path);
   return nlohmann::json::parse(in);
@@ -29,12 +25,12 @@ TEST(PlanCliSlow, SimMeshPlanScan) {
   testing::ScopedTempDir dir;
   const std::string ws = dir.File("ws");
   int code = 0;
-  std::string out = RunCli("sim --scale tiny --max-stations 4 --out " + ws, &code);
+  std::string out = testing::RunScanmerge("sim --scale tiny --max-stations 4 --out " + ws, &code);
   ASSERT_EQ(code, 0) << out;
-  out = RunCli("mesh --workspace " + ws, &code);
+  out = testing::RunScanmerge("mesh --workspace " + ws, &code);
   ASSERT_EQ(code, 0) << out;
   EXPECT_NE(out.find("mesh (visibility)"), std::string::npos) << out;
-  out = RunCli("plan --workspace " + ws, &code);
+  out = testing::RunScanmerge("plan --workspace " + ws, &code);
   ASSERT_EQ(code, 0) << out;
   EXPECT_NE(out.find("of 4 potential stations selected"), std::string::npos) << out;
   EXPECT_NE(out.find("max-coverage"), std::string::npos) << out;  // the baseline table
@@ -48,7 +44,7 @@ TEST(PlanCliSlow, SimMeshPlanScan) {
   const nlohmann::json potential = ReadJson(fs::path(ws) / "plan" / "potential.json");
   EXPECT_EQ(potential["stations"].size(), 4u);
 
-  out = RunCli("scan --step 1.5 --workspace " + ws, &code);
+  out = testing::RunScanmerge("scan --step 1.5 --workspace " + ws, &code);
   ASSERT_EQ(code, 0) << out;
   const nlohmann::json scans = ReadJson(fs::path(ws) / "truth" / "scans.json");
   std::set<int> scanned;

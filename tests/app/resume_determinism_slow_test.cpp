@@ -16,10 +16,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-std::string RunCli(const std::string& args, int* exit_code) {
-  return testing::RunCommand(std::string(SCANMERGE_EXE) + " " + args, exit_code);
-}
-
 // Timings are the only thing allowed to differ between runs: every key that names one is dropped.
 void DropTimings(nlohmann::json* value) {
   if (value->is_object()) {
@@ -85,7 +81,8 @@ class PipelineRunSlow : public ::testing::Test {
     fs::remove_all(base_);
     fs::create_directories(base_);
     int code = 0;
-    const std::string out = RunCli("sim --scale tiny --out " + (base_ / "world").string(), &code);
+    const std::string out =
+        testing::RunScanmerge("sim --scale tiny --out " + (base_ / "world").string(), &code);
     ASSERT_EQ(code, 0) << out;
   }
   static void TearDownTestSuite() {
@@ -100,8 +97,8 @@ class PipelineRunSlow : public ::testing::Test {
   }
   static void Run(const fs::path& ws, int threads) {
     int code = 0;
-    const std::string out =
-        RunCli("--threads " + std::to_string(threads) + " run --workspace " + ws.string(), &code);
+    const std::string out = testing::RunScanmerge(
+        "--threads " + std::to_string(threads) + " run --workspace " + ws.string(), &code);
     ASSERT_EQ(code, 0) << out;
   }
   static fs::path base_;
@@ -133,7 +130,8 @@ TEST_F(PipelineRunSlow, KilledRunResumesToTheSameOutputs) {
   ExpectSameOutputs(whole, killed);
   // Once finished, a rerun finds every stage up to date.
   int code = 0;
-  const std::string out = RunCli("--threads 2 run --workspace " + killed.string(), &code);
+  const std::string out =
+      testing::RunScanmerge("--threads 2 run --workspace " + killed.string(), &code);
   ASSERT_EQ(code, 0) << out;
   EXPECT_EQ(out.find(" ran\n"), std::string::npos) << out;
 }
