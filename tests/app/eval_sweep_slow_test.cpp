@@ -1,0 +1,121 @@
+// The eval report of a whole `run` on the tiny synthetic world, checked against itself and the
+// merge stage: the ω sweep gets the cost ratios it asks for (r_c = C_S(ω) / C_R = 10^lg, ω in
+// proportion), its lg(r_c) = 0 entry is the merge stage's own solve (the same ω, the same RMS),
+// the adaptive ω's ranks count the entries that beat it, and the baselines are measured on the
+// same reference pairs. None of the figures is asserted: they are the experiment's outcome.
+#include <cmath>
+#include <filesystem>
+#include <string>
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "test_util.h"
+
+namespace scanmerge {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+class EvalSweepSlow : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    ws_ = fs::path(SCANMERGE_BINARY_DIR) / "test_tmp" / "EvalSweepSlow";
+    fs::remove_all(ws_);
+    int code = 0;
+    std::string out = testing::RunScanmerge("sim --scale tiny --out " + ws_.string(), &code);
+    ASSERT_EQ(code, 0) << out;
+    out = testing::RunScanmerge("--threads 2 run --workspace " + ws_.string(), &code);
+    ASSERT_EQ(code, 0) << out;
+  }
+  static void TearDownTestSuite() {
+    if (!::testing::Test::HasFailure()) fs::remove_all(ws_);
+  }
+  static json Read(const std::string& rel) {
+    return json::parse(testing::ReadBytes((ws_ / rel).string()));
+  }
+  static fs::path ws_;
+};
+
+fs::path EvalSweepSlow::ws_;
+
+TEST_F(EvalSweepSlow, SweepAsksAndGetsTheCostRatios) {
+  const json report = Read("eval/report.json");
+  const json merge = Read("merged/report.json");
+  ASSERT_TRUE(report.contains("omega_sweep"));
+  const json& entries = report["omega_sweep"]["entries"];
+  ASSERT_EQ(entries.size(), 7u);
+  ASSERT_TRUE(merge["omega_automatic"].get<bool>());
+  const double omega0 = merge["omega"].get<double>();
+  ASSERT_GT(omega0, 0.0);
+  for (size_t k = 0; k < entries.size(); ++k) {
+    const json& e = entries[k];
+    const int lg = e["lg_rc"].get<int>();
+    EXPECT_EQ(lg, static_cast<int>(k) - 3);
+    const double asked = std::pow(10.0, lg);
+    EXPECT_NEAR(e["initial_cost_ratio"].get<double>(), asked, 1e-9 * asked) << "lg " << lg;
+    // r_c is proportional to ω (the paper's note under Table omega).
+    EXPECT_NEAR(e["omega"].get<double>(), asked * omega0, 1e-9 * asked * omega0) << "lg " << lg;
+    EXPECT_TRUE(std::isfinite(e["rms"].get<double>()) && e["rms"].get<double>() > 0.0);
+    EXPECT_GT(e["iterations"].get<int>(), 0);
+  }
+}
+
+TEST_F(EvalSweepSlow, AdaptiveEntryIsTheMergeStagesSolveAndItsRanksCount) {
+  const json report = Read("eval/report.json");
+  const json& sweep = report["omega_sweep"];
+  const json& entries = sweep["entries"];
+  ASSERT_EQ(entries.size(), 7u);
+  const json& zero = entries[3];
+  ASSERT_EQ(zero["lg_rc"].get<int>(), 0);
+  // The sweep's lg(r_c) = 0 solve is the merge stage's: the same problem, the same answer.
+  const json& fine = report["merging"]["fine"];
+  EXPECT_NEAR(zero["rms"].get<double>(), fine["rms"].get<double>(), 1e-9);
+  ASSERT_TRUE(zero.contains("near_scan"));
+  EXPECT_NEAR(zero["near_scan"]["median"].get<double>(), fine["near_scan"]["median"].get<double>(),
+              1e-9);
+
+  const json& adaptive = sweep["adaptive"];
+  EXPECT_EQ(adaptive["omega"].get<double>(), zero["omega"].get<double>());
+  EXPECT_EQ(adaptive["rms"].get<double>(), zero["rms"].get<double>());
+  int rank = 1, near_scan_rank = 1;
+  for (const json& e : entries) {
+    rank += e["rms"].get<double>() < zero["rms"].get<double>();
+    near_scan_rank +=
+        e["near_scan"]["median"].get<double>() < zero["near_scan"]["median"].get<double>();
+  }
+  EXPECT_EQ(adaptive["rank"].get<int>(), rank);
+  EXPECT_EQ(adaptive["within_best_two"].get<bool>(), rank <= 2);
+  EXPECT_EQ(adaptive["near_scan_rank"].get<int>(), near_scan_rank);
+
+  // report.md prints the same rank under the sweep's table.
+  const std::string md = testing::ReadBytes((ws_ / "eval" / "report.md").string());
+  EXPECT_NE(md.find("| lg(r_c) | -3 | -2 | -1 | 0 | 1 | 2 | 3 |"), std::string::npos) << md;
+  EXPECT_NE(md.find(fmt::format("rank {} of 7", rank)), std::string::npos) << md;
+}
+
+TEST_F(EvalSweepSlow, BaselinesAreMeasuredOnTheSamePairs) {
+  const json report = Read("eval/report.json");
+  const json& merging = report["merging"];
+  const int pairs =
+      merging["coarse"]["num_outdoor"].get<int>() + merging["coarse"]["num_indoor"].get<int>();
+  ASSERT_GT(pairs, 0);
+  for (const char* method : {"coarse", "fine", "similarity_icp", "point_to_plane_icp"}) {
+    ASSERT_TRUE(merging.contains(method)) << method;
+    const json& m = merging[method];
+    EXPECT_EQ(m["num_outdoor"].get<int>() + m["num_indoor"].get<int>(), pairs) << method;
+    EXPECT_EQ(m["pairs"].size(), static_cast<size_t>(pairs)) << method;
+    EXPECT_TRUE(std::isfinite(m["rms"].get<double>()) && m["rms"].get<double>() > 0.0) << method;
+    // The pairs are the coarse result's, in its order.
+    for (size_t i = 0; i < m["pairs"].size(); ++i) {
+      EXPECT_EQ(m["pairs"][i]["point3D_id"], merging["coarse"]["pairs"][i]["point3D_id"]) << method;
+    }
+  }
+  EXPECT_NEAR(report["fine_over_coarse"].get<double>(),
+              merging["fine"]["rms"].get<double>() / merging["coarse"]["rms"].get<double>(), 1e-12);
+}
+
+}  // namespace
+}  // namespace scanmerge
