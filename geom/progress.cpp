@@ -22,7 +22,7 @@ Progress::Progress(std::string label, uint64_t total)
       last_report_(start_),
       terminal_(::isatty(STDERR_FILENO) != 0 && spdlog::should_log(spdlog::level::info)) {}
 
-Progress::~Progress() { Finish(); }
+Progress::~Progress() { End(/*completed=*/false); }
 
 void Progress::Add(uint64_t n) {
   const uint64_t done = done_.fetch_add(n, std::memory_order_relaxed) + n;
@@ -35,14 +35,20 @@ void Progress::Add(uint64_t n) {
   if (!lock.owns_lock() || finished_) return;
   last_report_ = now;
   last_reported_tenth_ = tenth;
-  Report(done, false);
+  Report(done, FinalState::kRunning);
 }
 
-void Progress::Finish() {
+void Progress::Finish() { End(/*completed=*/true); }
+
+void Progress::End(bool completed) {
   std::lock_guard lock(mutex_);
   if (finished_) return;
   finished_ = true;
-  Report(done_.load(), true);
+  const uint64_t done = done_.load();
+  // Left short of the total without Finish(), the loop was cut off (an error unwinding through
+  // it), and the line must not read as finished. Finish() itself means done: an iterative
+  // solver's total is its iteration limit, which convergence never reaches.
+  Report(done, completed || done >= total_ ? FinalState::kDone : FinalState::kStopped);
 }
 
 std::string Progress::FormatSeconds(double seconds) {
@@ -59,7 +65,9 @@ std::string Progress::FormatSeconds(double seconds) {
   return text;
 }
 
-void Progress::Report(uint64_t done, bool final_report) {
+void Progress::Report(uint64_t done, FinalState state) {
+  const bool final_report = state != FinalState::kRunning;
+  const bool stopped = state == FinalState::kStopped;
   const double elapsed =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
   const double rate = elapsed > 0 ? static_cast<double>(done) / elapsed : 0.0;
@@ -72,11 +80,12 @@ void Progress::Report(uint64_t done, bool final_report) {
     bar.resize(kWidth, '.');
     std::fprintf(stderr, "\r%s [%s] %llu/%llu %.1f/s %s %s\x1b[K%s", label_.c_str(), bar.c_str(),
                  static_cast<unsigned long long>(done), static_cast<unsigned long long>(total_),
-                 rate, final_report ? "in" : "ETA",
+                 rate, final_report ? (stopped ? "stopped after" : "in") : "ETA",
                  FormatSeconds(final_report ? elapsed : eta).c_str(), final_report ? "\n" : "");
     std::fflush(stderr);
   } else if (final_report) {
-    spdlog::info("{}: {}/{} done in {}", label_, done, total_, FormatSeconds(elapsed));
+    spdlog::info("{}: {}/{} {} {}", label_, done, total_, stopped ? "stopped after" : "done in",
+                 FormatSeconds(elapsed));
   } else {
     spdlog::info("{}: {}/{} ({:.0f} %), {:.1f}/s, ETA {}", label_, done, total_, 100.0 * fraction,
                  rate, FormatSeconds(eta));

@@ -13,18 +13,22 @@ namespace scanmerge::geom {
 class Progress {
  public:
   Progress(std::string label, uint64_t total);
-  ~Progress();  // finishes the line if Finish() was not called
+  // Ends the line if Finish() was not called; short of the total it says "stopped after".
+  ~Progress();
   Progress(const Progress&) = delete;
   Progress& operator=(const Progress&) = delete;
 
   void Add(uint64_t n = 1);
+  // The loop is complete, whatever the count: the final line says "done in".
   void Finish();
 
   // Formats "1:02:03" / "2:03" for an ETA; exposed for tests.
   static std::string FormatSeconds(double seconds);
 
  private:
-  void Report(uint64_t done, bool final_report);
+  enum class FinalState { kRunning, kDone, kStopped };
+  void End(bool completed);
+  void Report(uint64_t done, FinalState state);
 
   std::string label_;
   uint64_t total_;

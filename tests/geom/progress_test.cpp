@@ -1,5 +1,7 @@
 #include "geom/progress.h"
 
+#include <stdexcept>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -41,6 +43,36 @@ TEST(Progress, LogLinesCountEveryItemFromManyThreads) {
     ++finals;
   }
   EXPECT_EQ(finals, 1u) << out;
+}
+
+TEST(Progress, LoopLeftEarlySaysStoppedNotDone) {
+  ::testing::internal::CaptureStderr();
+  ::testing::internal::CaptureStdout();
+  try {
+    Progress progress("scans", 3);
+    progress.Add();
+    throw std::runtime_error("bad scan");
+  } catch (const std::runtime_error&) {
+  }
+  const std::string out =
+      ::testing::internal::GetCapturedStdout() + ::testing::internal::GetCapturedStderr();
+  EXPECT_NE(out.find("scans: 1/3 stopped after"), std::string::npos) << out;
+  EXPECT_EQ(out.find("done"), std::string::npos) << out;
+}
+
+TEST(Progress, FinishShortOfTheTotalIsDone) {
+  // A solver's total is its iteration limit; converging early is finishing.
+  ::testing::internal::CaptureStderr();
+  ::testing::internal::CaptureStdout();
+  {
+    Progress progress("iterations", 100);
+    progress.Add(6);
+    progress.Finish();
+  }
+  const std::string out =
+      ::testing::internal::GetCapturedStdout() + ::testing::internal::GetCapturedStderr();
+  EXPECT_NE(out.find("iterations: 6/100 done in"), std::string::npos) << out;
+  EXPECT_EQ(out.find("stopped"), std::string::npos) << out;
 }
 
 }  // namespace
