@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <stdexcept>
 #include <string>
 #include <string_view>
 
@@ -41,13 +42,17 @@ class ScopedTempDir {
   std::filesystem::path path_;
 };
 
+// Both throw std::runtime_error naming the file where it cannot be written or opened, so that a
+// fixture writing into a missing folder fails where it goes wrong, not in a later assertion.
 inline void WriteText(const std::string& path, std::string_view text) {
   std::ofstream out(path, std::ios::binary);
   out.write(text.data(), static_cast<std::streamsize>(text.size()));
+  if (!out) throw std::runtime_error("WriteText: cannot write " + path);
 }
 
 inline std::string ReadBytes(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error("ReadBytes: cannot open " + path);
   return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
 }
 
