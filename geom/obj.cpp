@@ -36,15 +36,6 @@ struct CornerHash {
   }
 };
 
-std::string Quoted(std::string_view token) {
-  std::string quoted;
-  quoted.reserve(token.size() + 2);
-  quoted += '\'';
-  quoted += token;
-  quoted += '\'';
-  return quoted;
-}
-
 class ObjParser {
  public:
   explicit ObjParser(const std::string& path) : reader_(path) {}

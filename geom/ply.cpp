@@ -116,8 +116,6 @@ bool ParseAsciiValue(std::string_view token, PlyType type, uint8_t* out) {
   });
 }
 
-std::string Quoted(std::string_view text) { return "'" + std::string(text) + "'"; }
-
 // ---------------------------------------------------------------------------------------------------------
 // Header.
 

@@ -22,15 +22,6 @@ constexpr uint64_t kMinPointLineBytes = 8;
 constexpr uint64_t kUncheckedReserve = 1 << 20;
 constexpr size_t kWriteChunk = 1 << 20;
 
-std::string Quoted(std::string_view token) {
-  std::string quoted;
-  quoted.reserve(token.size() + 2);
-  quoted += '\'';
-  quoted += token;
-  quoted += '\'';
-  return quoted;
-}
-
 }  // namespace
 
 PtxReader::PtxReader(const std::string& path)

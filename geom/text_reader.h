@@ -48,6 +48,9 @@ class TextReader {
 // Splits a line on blanks (spaces, tabs); views into the line.
 void SplitTokens(std::string_view line, std::vector<std::string_view>* tokens);
 
+// A token as the readers' errors quote it: 'token'.
+inline std::string Quoted(std::string_view token) { return "'" + std::string(token) + "'"; }
+
 // Strict number parsing: the whole token must be a number ("1e3" yes, "1.0abc" no). Floating-point
 // parsing accepts "nan" and "inf"; callers that forbid them check std::isfinite.
 bool ParseNumber(std::string_view token, double* value);
