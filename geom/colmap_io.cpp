@@ -472,44 +472,20 @@ void ReadPoints3DText(const std::string& path, Reconstruction* model, Places* pl
   file.CheckCount(model->points3D.size());
 }
 
-// Text output, flushed to its AtomicFile in chunks.
-class TextOut {
+// Output gathered in memory and written to its AtomicFile in chunks of about kChunk bytes; nothing
+// reaches the file's real name before Commit().
+class ChunkedOut {
  public:
-  explicit TextOut(const std::string& path) : file_(path) {}
-
-  TextOut& operator<<(std::string_view text) {
-    buffer_.append(text);
-    return *this;
-  }
-  TextOut& operator<<(char c) {
-    buffer_.push_back(c);
-    return *this;
-  }
-  // 17 significant digits, as COLMAP's precision(17) streams: every double reads back
-  // bit-identical.
-  TextOut& operator<<(double value) {
-    char digits[32];
-    const auto end =
-        std::to_chars(digits, digits + sizeof(digits), value, std::chars_format::general, 17);
-    buffer_.append(digits, end.ptr);
-    return *this;
-  }
-  template <typename T>
-  requires std::is_integral_v<T> TextOut& operator<<(T value) {
-    char digits[24];
-    const auto end = std::to_chars(digits, digits + sizeof(digits), value);
-    buffer_.append(digits, end.ptr);
-    return *this;
-  }
-
-  // At the end of a record.
-  void EndLine() {
-    buffer_.push_back('\n');
-    if (buffer_.size() >= kChunk) Flush();
-  }
+  explicit ChunkedOut(const std::string& path) : file_(path) {}
   void Commit() {
     Flush();
     file_.Commit();
+  }
+
+ protected:
+  std::string& buffer() { return buffer_; }
+  void FlushIfFull() {
+    if (buffer_.size() >= kChunk) Flush();
   }
 
  private:
@@ -521,6 +497,43 @@ class TextOut {
 
   AtomicFile file_;
   std::string buffer_;
+};
+
+// Text output.
+class TextOut : public ChunkedOut {
+ public:
+  using ChunkedOut::ChunkedOut;
+
+  TextOut& operator<<(std::string_view text) {
+    buffer().append(text);
+    return *this;
+  }
+  TextOut& operator<<(char c) {
+    buffer().push_back(c);
+    return *this;
+  }
+  // 17 significant digits, as COLMAP's precision(17) streams: every double reads back
+  // bit-identical.
+  TextOut& operator<<(double value) {
+    char digits[32];
+    const auto end =
+        std::to_chars(digits, digits + sizeof(digits), value, std::chars_format::general, 17);
+    buffer().append(digits, end.ptr);
+    return *this;
+  }
+  template <typename T>
+  requires std::is_integral_v<T> TextOut& operator<<(T value) {
+    char digits[24];
+    const auto end = std::to_chars(digits, digits + sizeof(digits), value);
+    buffer().append(digits, end.ptr);
+    return *this;
+  }
+
+  // At the end of a record.
+  void EndLine() {
+    buffer().push_back('\n');
+    FlushIfFull();
+  }
 };
 
 double MeanOrZero(size_t sum, size_t count) {
@@ -692,35 +705,19 @@ void ReadPoints3DBinary(const std::string& path, Reconstruction* model, Places* 
   ExpectEnd(reader, count, "points3D");
 }
 
-// Little-endian output, flushed to its AtomicFile in chunks.
-class BinaryOut {
+// Little-endian output.
+class BinaryOut : public ChunkedOut {
  public:
-  explicit BinaryOut(const std::string& path) : file_(path) {}
+  using ChunkedOut::ChunkedOut;
 
   template <typename T>
   void Put(T value) {
     if constexpr (std::endian::native != std::endian::little) value = BinaryReader::ByteSwap(value);
-    buffer_.append(reinterpret_cast<const char*>(&value), sizeof(T));
+    buffer().append(reinterpret_cast<const char*>(&value), sizeof(T));
   }
-  void PutBytes(std::string_view bytes) { buffer_.append(bytes); }
+  void PutBytes(std::string_view bytes) { buffer().append(bytes); }
   // At the end of a record.
-  void EndRecord() {
-    if (buffer_.size() >= kChunk) Flush();
-  }
-  void Commit() {
-    Flush();
-    file_.Commit();
-  }
-
- private:
-  static constexpr size_t kChunk = 1 << 20;
-  void Flush() {
-    file_.Write(buffer_);
-    buffer_.clear();
-  }
-
-  AtomicFile file_;
-  std::string buffer_;
+  void EndRecord() { FlushIfFull(); }
 };
 
 // The quaternion as written: unit, with the reader's rule for what is unit already.
