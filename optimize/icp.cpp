@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <span>
 #include <stdexcept>
+#include <vector>
 
 #include <fmt/format.h>
 #include <Eigen/Eigenvalues>
@@ -205,6 +207,55 @@ geom::Sim3 PointToPlaneIcp(std::span<const Eigen::Vector3d> source,
   local.final_rms = Rms(pairs);
   if (summary != nullptr) *summary = local;
   return current;
+}
+
+std::vector<geom::Sim3> AlignScansToEachOther(std::span<const std::vector<Eigen::Vector3f>> points,
+                                              std::span<const std::vector<Eigen::Vector3f>> normals,
+                                              std::vector<geom::Sim3> world_from_scan, int rounds,
+                                              int max_source_points, const IcpOptions& options) {
+  options.Check();
+  if (normals.size() != points.size() || world_from_scan.size() != points.size()) {
+    throw std::invalid_argument(
+        "AlignScansToEachOther: one point list, normal list and pose per scan");
+  }
+  for (size_t i = 0; i < points.size(); ++i) {
+    if (normals[i].size() != points[i].size()) {
+      throw std::invalid_argument("AlignScansToEachOther: one normal per point expected");
+    }
+  }
+  if (rounds < 0 || max_source_points < 1) {
+    throw std::invalid_argument("AlignScansToEachOther: rounds >= 0 and max_source_points >= 1");
+  }
+  for (int round = 0; round < rounds; ++round) {
+    for (size_t i = 0; i < points.size(); ++i) {
+      // The other scans in scan i's current frame.
+      std::vector<Eigen::Vector3f> target, target_normals;
+      const geom::Sim3 scan_from_world = world_from_scan[i].Inverse();
+      for (size_t j = 0; j < points.size(); ++j) {
+        if (j == i) continue;
+        const geom::Sim3 i_from_j = scan_from_world * world_from_scan[j];
+        const Eigen::Matrix3f rotation = i_from_j.rotation.toRotationMatrix().cast<float>();
+        for (size_t k = 0; k < points[j].size(); ++k) {
+          target.push_back((i_from_j * points[j][k].cast<double>()).cast<float>());
+          target_normals.push_back(rotation * normals[j][k]);
+        }
+      }
+      if (static_cast<int>(target.size()) < options.min_pairs) continue;
+      const size_t stride =
+          std::max<size_t>(1, (points[i].size() + static_cast<size_t>(max_source_points) - 1) /
+                                  static_cast<size_t>(max_source_points));
+      std::vector<Eigen::Vector3d> source;
+      for (size_t k = 0; k < points[i].size(); k += stride)
+        source.push_back(points[i][k].cast<double>());
+      const geom::KdTree tree{std::span<const Eigen::Vector3f>(target)};
+      IcpSummary summary;
+      const geom::Sim3 update =
+          PointToPlaneIcp(source, target, target_normals, tree, geom::Sim3(), options, &summary);
+      if (summary.iterations == 0) continue;  // too few pairs: no overlap to align by
+      world_from_scan[i] = world_from_scan[i] * update;
+    }
+  }
+  return world_from_scan;
 }
 
 }  // namespace scanmerge::optimize

@@ -7,7 +7,8 @@
 //   (Chen and Medioni): the same pairing, then the rigid motion minimising the distances to the
 //   target's tangent planes, linearised (small-angle) and solved as 6 x 6 normal equations. The
 //   initial scale is kept: Chen and Medioni's alignment is rigid.
-// Both move the source onto the target and return target_from_source.
+// Both move the source onto the target and return target_from_source. AlignScansToEachOther runs
+// the second scan against scan, Schöps et al.'s own use of it.
 #pragma once
 
 #include <span>
@@ -63,5 +64,19 @@ geom::Sim3 PointToPlaneIcp(std::span<const Eigen::Vector3d> source,
                            std::span<const Eigen::Vector3f> target_normals,
                            const geom::KdTree& target_tree, const geom::Sim3& initial,
                            const IcpOptions& options, IcpSummary* summary = nullptr);
+
+// Laser scans aligned to one another by point-to-plane ICP, as Schöps et al. align theirs before
+// the images: in `rounds` passes, each scan in turn moved rigidly onto the union of the others at
+// their current poses, expressed in its own frame (so the options' distances are its units).
+// points[i] are scan i's points in its frame (downsampled by the caller) and normals[i] their unit
+// normals (EstimateNormals); at most max_source_points of them, evenly strided, are its ICP
+// source. world_from_scan[i] is its starting pose; scales are kept. A scan that meets fewer than
+// options.min_pairs of the others' points stays where it is (scans that barely overlap are the
+// weakness the paper names). Throws std::invalid_argument for lists of different lengths, a
+// normal list that does not match its points, rounds < 0 or max_source_points < 1.
+std::vector<geom::Sim3> AlignScansToEachOther(std::span<const std::vector<Eigen::Vector3f>> points,
+                                              std::span<const std::vector<Eigen::Vector3f>> normals,
+                                              std::vector<geom::Sim3> world_from_scan, int rounds,
+                                              int max_source_points, const IcpOptions& options);
 
 }  // namespace scanmerge::optimize

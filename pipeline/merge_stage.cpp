@@ -9,6 +9,7 @@
 #include "geom/colmap_io.h"
 #include "geom/error.h"
 #include "geom/kdtree.h"
+#include "pipeline/completeness.h"
 #include "pipeline/json_io.h"
 #include "pipeline/scan_set.h"
 
@@ -158,6 +159,13 @@ std::vector<Eigen::Vector3d> ModelPoints(const geom::Reconstruction& model) {
   return points;
 }
 
+geom::Scan LoadPoints(const MergeInputs::Scan& scan) {
+  ScanEntry entry;
+  entry.name = scan.name;
+  entry.points_path = scan.points_path;
+  return LoadScan(entry);
+}
+
 std::vector<optimize::SpaceCorrespondence> Flatten(const Registered& r) {
   std::vector<optimize::SpaceCorrespondence> all;
   for (const auto& terms : r.terms) all.insert(all.end(), terms.begin(), terms.end());
@@ -194,6 +202,13 @@ void MergeOptions::Check() const {
     throw Error("", "merge options", e.what());
   }
   if (normal_neighbors < 3) throw Error("", "merge options", "normal_neighbors must be >= 3");
+  if (!(std::isfinite(scan_icp_voxel) && scan_icp_voxel > 0.0)) {
+    throw Error("", "merge options", "scan_icp_voxel must be finite and > 0");
+  }
+  if (scan_icp_source_points < 1) {
+    throw Error("", "merge options", "scan_icp_source_points must be >= 1");
+  }
+  if (scan_icp_rounds < 0) throw Error("", "merge options", "scan_icp_rounds must be >= 0");
   if (!(std::isfinite(max_track_distance) && max_track_distance >= 0.0)) {
     throw Error("", "merge options", "max_track_distance must be finite and >= 0");
   }
@@ -226,7 +241,10 @@ nlohmann::json MergeOptions::ToJson() const {
             {"trim_fraction", icp.trim_fraction},
             {"min_motion", icp.min_motion},
             {"min_pairs", icp.min_pairs},
-            {"normal_neighbors", normal_neighbors}}}};
+            {"normal_neighbors", normal_neighbors},
+            {"scan_voxel", scan_icp_voxel},
+            {"scan_source_points", scan_icp_source_points},
+            {"scan_rounds", scan_icp_rounds}}}};
 }
 
 MergeInputs LoadMergeInputs(const Workspace& workspace) {
@@ -360,30 +378,32 @@ MergeResult ComputeBaseline(const MergeInputs& inputs, MergeBaseline baseline,
   for (const MergeInputs::Scan* scan : registered.scans) {
     sfm_from_scan.push_back(scan->coarse.sfm_from_scan);
   }
-  if (baseline != MergeBaseline::kCoarse) {
+  if (baseline == MergeBaseline::kSimilarityIcp) {
     const std::vector<Eigen::Vector3d> sfm_points = ModelPoints(inputs.model);
     for (size_t i = 0; i < registered.scans.size(); ++i) {
-      ScanEntry entry;
-      entry.name = registered.scans[i]->name;
-      entry.points_path = registered.scans[i]->points_path;
-      const geom::Scan scan = LoadScan(entry);
+      const geom::Scan scan = LoadPoints(*registered.scans[i]);
       const std::span<const Eigen::Vector3f> target(scan.points.xyz);
       const geom::KdTree tree(target);
-      const geom::Sim3 scan_from_sfm = sfm_from_scan[i].Inverse();
-      if (baseline == MergeBaseline::kSimilarityIcp) {
-        sfm_from_scan[i] =
-            optimize::SimilarityIcp(sfm_points, target, tree, scan_from_sfm, options.icp).Inverse();
-      } else {
-        const std::vector<Eigen::Vector3f> normals =
-            optimize::EstimateNormals(target, tree, options.normal_neighbors);
-        sfm_from_scan[i] =
-            optimize::PointToPlaneIcp(sfm_points, target, normals, tree, scan_from_sfm, options.icp)
-                .Inverse();
-      }
+      sfm_from_scan[i] =
+          optimize::SimilarityIcp(sfm_points, target, tree, sfm_from_scan[i].Inverse(), options.icp)
+              .Inverse();
     }
   }
   if (baseline == MergeBaseline::kPointToPlaneIcp) {
-    // Schöps et al.: the cameras (and points) refined with the aligned scans held.
+    // Schöps et al.: the scans aligned to one another first, each downsampled with its normals.
+    std::vector<std::vector<Eigen::Vector3f>> points, normals;
+    for (const MergeInputs::Scan* registered_scan : registered.scans) {
+      const geom::Scan scan = LoadPoints(*registered_scan);
+      points.push_back(VoxelDownsample(scan.points.xyz, options.scan_icp_voxel));
+      const geom::KdTree tree{std::span<const Eigen::Vector3f>(points.back())};
+      normals.push_back(optimize::EstimateNormals(points.back(), tree, options.normal_neighbors));
+    }
+    sfm_from_scan = optimize::AlignScansToEachOther(points, normals, std::move(sfm_from_scan),
+                                                    options.scan_icp_rounds,
+                                                    options.scan_icp_source_points, options.icp);
+  }
+  if (baseline == MergeBaseline::kPointToPlaneIcp) {
+    // Then the cameras (and points) refined with the aligned scans held.
     optimize::GeneralizedBaOptions held = options.solver;
     held.refine_scans = false;
     result.summary =

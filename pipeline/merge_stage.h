@@ -7,8 +7,9 @@
 //
 // The baselines of the paper's Table comparison are computed from the same inputs: the coarse
 // registration alone; the SfM points registered to each scan by similarity ICP (Knapitsch et al.);
-// each scan aligned to the SfM points by point-to-plane ICP, then the cameras and points refined
-// with the scans held (Schöps et al.).
+// from the coarse poses, the scans aligned to one another by point-to-plane ICP, then the cameras
+// and points refined with the scans held (Schöps et al.; their camera step is a dense photometric
+// alignment, this one the merge's own bundle adjustment with the scans and their scales fixed).
 //
 // The shared scale starts at the inlier-weighted geometric mean of the coarse scales, and each
 // scan's rotation and translation at the rigid least-squares fit of its inliers under that scale,
@@ -36,6 +37,12 @@ struct MergeOptions {
   // The ICP baselines; distances in metres in the scan frame.
   optimize::IcpOptions icp;
   int normal_neighbors = 12;  // point-to-plane: neighbours per scan normal
+  // Schöps et al.'s scan-to-scan alignment (optimize::AlignScansToEachOther): each scan
+  // voxel-downsampled at this size (metres) for the targets and normals, at most this many of
+  // those points as its ICP source, over this many rounds.
+  double scan_icp_voxel = 0.05;
+  int scan_icp_source_points = 20000;
+  int scan_icp_rounds = 2;
   // A track correspondence ties its SfM point to the laser point (the paper's E_S between X_k and
   // the laser point) only when the point lies within this distance (SfM units) of it under the
   // coarse pose; otherwise, and by default (0: never), only its pixel is tied to the laser point,
@@ -50,7 +57,8 @@ struct MergeOptions {
   double max_track_distance = 0.0;
 
   // Throws scanmerge::Error (naming the option) when solver.Check() or icp.Check() fails,
-  // normal_neighbors < 3 or max_track_distance is negative or not finite.
+  // normal_neighbors < 3, max_track_distance is negative or not finite, scan_icp_voxel is not
+  // finite and > 0, scan_icp_source_points < 1 or scan_icp_rounds < 0.
   void Check() const;
   // Everything that changes the output, for the manifest.
   nlohmann::json ToJson() const;

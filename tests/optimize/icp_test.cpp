@@ -143,6 +143,55 @@ TEST(PointToPlaneIcp, RecoversAKnownRigidMotionOffTheSamples) {
   EXPECT_LT(summary.final_rms, 1e-3);
 }
 
+// Two scans of the corner, each seeing part of it in its own frame, and a third far away: aligned
+// to one another from a start 3 cm and 0.5 degrees off, the two agree with their true relative
+// pose; the third, meeting no point of theirs, stays where it started.
+TEST(AlignScansToEachOther, RecoversTheRelativePoseAndLeavesALoneScan) {
+  std::mt19937 rng(11);
+  const std::vector<Eigen::Vector3d> world = Surface(0.02, 1.0, rng);
+  const std::vector<geom::Sim3> truth = {
+      geom::Sim3(1.0, Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ())),
+                 Eigen::Vector3d(1.5, -1.0, 1.4)),
+      geom::Sim3(1.0, Eigen::Quaterniond(Eigen::AngleAxisd(-1.2, Eigen::Vector3d::UnitZ())),
+                 Eigen::Vector3d(-0.5, 2.5, 1.6)),
+      geom::Sim3(1.0, Eigen::Quaterniond::Identity(), Eigen::Vector3d(100, 0, 0))};
+  std::vector<std::vector<Eigen::Vector3f>> points(3), normals(3);
+  for (const Eigen::Vector3d& p : world) {
+    if (p.x() < 1.5) points[0].push_back((truth[0].Inverse() * p).cast<float>());
+    if (p.y() < 1.5) points[1].push_back((truth[1].Inverse() * p).cast<float>());
+    points[2].push_back((truth[2].Inverse() * (p + Eigen::Vector3d(100, 0, 0))).cast<float>());
+  }
+  for (int i = 0; i < 3; ++i) {
+    const geom::KdTree tree{std::span<const Eigen::Vector3f>(points[i])};
+    normals[i] = EstimateNormals(points[i], tree);
+  }
+  std::vector<geom::Sim3> start = truth;
+  start[1] = geom::Sim3(1.0,
+                        Eigen::Quaterniond(Eigen::AngleAxisd(
+                            0.5 * kPi / 180, Eigen::Vector3d(1, 2, 3).normalized())),
+                        Eigen::Vector3d(0.02, -0.02, 0.01)) *
+             truth[1];
+  const std::vector<geom::Sim3> aligned =
+      AlignScansToEachOther(points, normals, start, 2, 5000, IcpOptions());
+  ASSERT_EQ(aligned.size(), 3u);
+  const geom::Sim3 true_a_from_b = truth[0].Inverse() * truth[1];
+  const geom::Sim3 a_from_b = aligned[0].Inverse() * aligned[1];
+  EXPECT_LT(geom::AngleBetween(a_from_b.rotation, true_a_from_b.rotation), 1e-3 * kPi / 180);
+  EXPECT_LT((a_from_b.translation - true_a_from_b.translation).norm(), 1e-4);
+  EXPECT_EQ(aligned[0].scale, 1.0);
+  EXPECT_EQ(aligned[2].translation, start[2].translation);
+  EXPECT_EQ(aligned[2].rotation.coeffs(), start[2].rotation.coeffs());
+  // The start, for scale: 3 cm and 0.5 degrees off.
+  const geom::Sim3 start_a_from_b = start[0].Inverse() * start[1];
+  EXPECT_GT((start_a_from_b.translation - true_a_from_b.translation).norm(), 0.02);
+
+  EXPECT_THROW(AlignScansToEachOther(points, normals, start, -1, 5000, IcpOptions()),
+               std::invalid_argument);
+  normals[1].pop_back();
+  EXPECT_THROW(AlignScansToEachOther(points, normals, start, 2, 5000, IcpOptions()),
+               std::invalid_argument);
+}
+
 TEST(Icp, RejectsBadOptionsAndMismatchedInputs) {
   IcpOptions options;
   options.trim_fraction = 0.0;
