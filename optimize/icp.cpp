@@ -245,8 +245,9 @@ std::vector<geom::Sim3> AlignScansToEachOther(std::span<const std::vector<Eigen:
           std::max<size_t>(1, (points[i].size() + static_cast<size_t>(max_source_points) - 1) /
                                   static_cast<size_t>(max_source_points));
       std::vector<Eigen::Vector3d> source;
-      for (size_t k = 0; k < points[i].size(); k += stride)
+      for (size_t k = 0; k < points[i].size(); k += stride) {
         source.push_back(points[i][k].cast<double>());
+      }
       const geom::KdTree tree{std::span<const Eigen::Vector3f>(target)};
       IcpSummary summary;
       const geom::Sim3 update =
