@@ -4,12 +4,15 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
+#include <stdexcept>
 #include <string>
 
 #include <spdlog/spdlog.h>
 
 #include "app/commands.h"
+#include "geom/error.h"
 #include "pipeline/plan_evaluation.h"
+#include "pipeline/plan_stage.h"
 #include "pipeline/run_pipeline.h"
 #include "sim/world.h"
 
@@ -52,9 +55,18 @@ void PrintPipeline(const pipeline::PipelineSummary& summary) {
   if (!summary.eval_tables.empty()) std::printf("\n%s\n", summary.eval_tables.c_str());
 }
 
-pipeline::PipelineOptions DefaultOptions(const fs::path& assets, bool force) {
+// The pipeline's options: each stage's defaults, with the planner's t_c given (checked before any
+// stage runs, so that a bad value fails before the mesh is made).
+pipeline::PipelineOptions DefaultOptions(const fs::path& assets, bool force,
+                                         double coverage_threshold) {
   pipeline::PipelineOptions options;
   options.force = force;
+  options.plan.coverage_threshold = coverage_threshold;
+  try {
+    options.plan.Check();
+  } catch (const std::invalid_argument& e) {
+    throw Error("", "--tc", e.what());
+  }
   options.after_plan = SimulatedFieldWork(assets);
   options.on_stage = [](int index, int count, const std::string& stage) {
     std::printf("run %d/%d: %s\n", index, count, stage.c_str());
@@ -64,9 +76,12 @@ pipeline::PipelineOptions DefaultOptions(const fs::path& assets, bool force) {
 }
 
 void RegisterRunCommands(CLI::App& app, CommandRegistry* registry) {
+  // Both plan at t_c = --tc; `run` without it replans a workspace planned by hand at another t_c.
+  const char* tc_help = "coverage threshold t_c of the plan (Eq. truncation)";
   struct RunArgs {
     std::string workspace, assets;
     bool force = false;
+    double tc = pipeline::PlanStageOptions().coverage_threshold;
   };
   auto run_args = std::make_shared<RunArgs>();
   CLI::App* run = app.add_subcommand(
@@ -75,17 +90,19 @@ void RegisterRunCommands(CLI::App& app, CommandRegistry* registry) {
       "whose inputs and parameters are unchanged");
   run->add_option("--workspace", run_args->workspace, "workspace folder")->required();
   run->add_flag("--force", run_args->force, "run every stage, even those up to date");
+  run->add_option("--tc", run_args->tc, tc_help)->capture_default_str();
   run->add_option("--assets", run_args->assets,
                   "assets folder, for the synthetic world's scans (default: the source tree's)");
   registry->Add(run, [run_args] {
     const pipeline::Workspace workspace(run_args->workspace);
     PrintPipeline(pipeline::RunPipeline(
-        workspace, DefaultOptions(AssetsDir(run_args->assets), run_args->force)));
+        workspace, DefaultOptions(AssetsDir(run_args->assets), run_args->force, run_args->tc)));
     return 0;
   });
 
   struct DemoArgs {
     std::string workspace, scale = "small", assets;
+    double tc = pipeline::PlanStageOptions().coverage_threshold;
   };
   auto demo_args = std::make_shared<DemoArgs>();
   CLI::App* demo = app.add_subcommand(
@@ -93,8 +110,10 @@ void RegisterRunCommands(CLI::App& app, CommandRegistry* registry) {
   demo->add_option("--workspace", demo_args->workspace, "new workspace folder")->required();
   demo->add_option("--scale", demo_args->scale, "tiny, small or paper")->capture_default_str();
   demo->add_option("--assets", demo_args->assets, "assets folder (default: the source tree's)");
+  demo->add_option("--tc", demo_args->tc, tc_help)->capture_default_str();
   registry->Add(demo, [demo_args] {
     const fs::path assets = AssetsDir(demo_args->assets);
+    const pipeline::PipelineOptions options = DefaultOptions(assets, false, demo_args->tc);
     const auto start = std::chrono::steady_clock::now();
     std::printf("demo: sim --scale %s\n", demo_args->scale.c_str());
     std::fflush(stdout);
@@ -108,7 +127,7 @@ void RegisterRunCommands(CLI::App& app, CommandRegistry* registry) {
     const double sim_seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const pipeline::Workspace workspace(demo_args->workspace);
-    PrintPipeline(pipeline::RunPipeline(workspace, DefaultOptions(assets, false)));
+    PrintPipeline(pipeline::RunPipeline(workspace, options));
     std::printf(
         "demo: sim took %.1f s; the workspace is %s (report: eval/report.md, "
         "export/scene.glb, export/report.html)\n",

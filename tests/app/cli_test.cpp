@@ -1,4 +1,5 @@
 // The command line as a user meets it: exit codes, one-line errors, `info` on every format.
+#include <filesystem>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -89,6 +90,22 @@ TEST(Cli, EveryStageOnAMissingWorkspaceIsOneLineAndExitTwo) {
     EXPECT_EQ(r.output.find('\n', error), r.output.size() - 1) << stage << ": " << r.output;
     EXPECT_FALSE(std::filesystem::exists(missing)) << stage << " created the workspace";
   }
+}
+
+TEST(Cli, RunAndDemoRejectABadTcBeforeAnyStage) {
+  testing::ScopedTempDir dir;
+  for (const std::string& command : {"run --tc 2", "demo --tc 0"}) {
+    const std::string ws = dir.File("ws");
+    const Result r = RunCli(command + " --workspace " + ws);
+    EXPECT_EQ(r.exit_code, 2) << command << ": " << r.output;
+    EXPECT_EQ(r.output,
+              "scanmerge: error: --tc: ScanPlannerOptions: coverage_threshold (t_c) "
+              "must be in (0, 1]\n")
+        << command;
+    EXPECT_FALSE(std::filesystem::exists(ws)) << command << " created the workspace";
+  }
+  const Result help = RunCli("run --help");
+  EXPECT_NE(help.output.find("--tc FLOAT=0.125"), std::string::npos) << help.output;
 }
 
 }  // namespace
