@@ -8,7 +8,7 @@
 //   target's tangent planes, linearised (small-angle) and solved as 6 x 6 normal equations. The
 //   initial scale is kept: Chen and Medioni's alignment is rigid.
 // Both move the source onto the target and return target_from_source. AlignScansToEachOther runs
-// the second scan against scan, Schöps et al.'s own use of it.
+// the second between laser scans, as Schöps et al. use it.
 #pragma once
 
 #include <span>

@@ -149,12 +149,13 @@ TEST(PointToPlaneIcp, RecoversAKnownRigidMotionOffTheSamples) {
 TEST(AlignScansToEachOther, RecoversTheRelativePoseAndLeavesALoneScan) {
   std::mt19937 rng(11);
   const std::vector<Eigen::Vector3d> world = Surface(0.02, 1.0, rng);
+  // SfM-like poses: the world is the SfM frame, 0.98 units to the scans' metre.
   const std::vector<geom::Sim3> truth = {
-      geom::Sim3(1.0, Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ())),
+      geom::Sim3(0.98, Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ())),
                  Eigen::Vector3d(1.5, -1.0, 1.4)),
-      geom::Sim3(1.0, Eigen::Quaterniond(Eigen::AngleAxisd(-1.2, Eigen::Vector3d::UnitZ())),
+      geom::Sim3(0.98, Eigen::Quaterniond(Eigen::AngleAxisd(-1.2, Eigen::Vector3d::UnitZ())),
                  Eigen::Vector3d(-0.5, 2.5, 1.6)),
-      geom::Sim3(1.0, Eigen::Quaterniond::Identity(), Eigen::Vector3d(100, 0, 0))};
+      geom::Sim3(0.98, Eigen::Quaterniond::Identity(), Eigen::Vector3d(100, 0, 0))};
   std::vector<std::vector<Eigen::Vector3f>> points(3), normals(3);
   for (const Eigen::Vector3d& p : world) {
     if (p.x() < 1.5) points[0].push_back((truth[0].Inverse() * p).cast<float>());
@@ -178,7 +179,7 @@ TEST(AlignScansToEachOther, RecoversTheRelativePoseAndLeavesALoneScan) {
   const geom::Sim3 a_from_b = aligned[0].Inverse() * aligned[1];
   EXPECT_LT(geom::AngleBetween(a_from_b.rotation, true_a_from_b.rotation), 1e-3 * kPi / 180);
   EXPECT_LT((a_from_b.translation - true_a_from_b.translation).norm(), 1e-4);
-  EXPECT_EQ(aligned[0].scale, 1.0);
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(aligned[i].scale, 0.98) << i;  // kept
   EXPECT_EQ(aligned[2].translation, start[2].translation);
   EXPECT_EQ(aligned[2].rotation.coeffs(), start[2].rotation.coeffs());
   // The start, for scale: 3 cm and 0.5 degrees off.
