@@ -8,6 +8,7 @@
 
 #include <fmt/format.h>
 #include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 #include <Eigen/QR>
 
 #include "optimize/umeyama.h"
@@ -226,9 +227,20 @@ std::vector<geom::Sim3> AlignScansToEachOther(std::span<const std::vector<Eigen:
   if (rounds < 0 || max_source_points < 1) {
     throw std::invalid_argument("AlignScansToEachOther: rounds >= 0 and max_source_points >= 1");
   }
+  // Each scan's bounding box in its own frame, grown by the pairing distance: only the others'
+  // points inside it can pair, and only they go into its target, so that a site of many scans
+  // builds trees of the neighbours' overlap, not of every other scan whole.
+  std::vector<Eigen::AlignedBox3f> reach(points.size());
+  for (size_t i = 0; i < points.size(); ++i) {
+    for (const Eigen::Vector3f& p : points[i]) reach[i].extend(p);
+    if (reach[i].isEmpty()) continue;
+    const float grow = static_cast<float>(options.max_distance);
+    reach[i].min().array() -= grow;
+    reach[i].max().array() += grow;
+  }
   for (int round = 0; round < rounds; ++round) {
     for (size_t i = 0; i < points.size(); ++i) {
-      // The other scans in scan i's current frame.
+      // The other scans' points within scan i's reach, in its current frame.
       std::vector<Eigen::Vector3f> target, target_normals;
       const geom::Sim3 scan_from_world = world_from_scan[i].Inverse();
       for (size_t j = 0; j < points.size(); ++j) {
@@ -236,7 +248,9 @@ std::vector<geom::Sim3> AlignScansToEachOther(std::span<const std::vector<Eigen:
         const geom::Sim3 i_from_j = scan_from_world * world_from_scan[j];
         const Eigen::Matrix3f rotation = i_from_j.rotation.toRotationMatrix().cast<float>();
         for (size_t k = 0; k < points[j].size(); ++k) {
-          target.push_back((i_from_j * points[j][k].cast<double>()).cast<float>());
+          const Eigen::Vector3f p = (i_from_j * points[j][k].cast<double>()).cast<float>();
+          if (!reach[i].contains(p)) continue;
+          target.push_back(p);
           target_normals.push_back(rotation * normals[j][k]);
         }
       }
