@@ -1,11 +1,14 @@
 #include "geom/atomic_file.h"
 
+#include <signal.h>
 #include <unistd.h>
 
 #include <atomic>
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <string_view>
 
 #include "geom/error.h"
 
@@ -15,6 +18,22 @@ namespace {
 std::string TempPathFor(const std::string& path) {
   static std::atomic<uint64_t> counter{0};
   return path + ".tmp." + std::to_string(::getpid()) + "." + std::to_string(counter++);
+}
+
+// The writer's pid of a temporary named by TempPathFor, or -1 for any other name.
+long TempOwner(std::string_view name) {
+  auto digits = [](std::string_view text) {
+    return !text.empty() && text.find_first_not_of("0123456789") == std::string_view::npos;
+  };
+  const size_t last_dot = name.rfind('.');
+  if (last_dot == std::string_view::npos || !digits(name.substr(last_dot + 1))) return -1;
+  const size_t pid_dot = name.rfind('.', last_dot - 1);
+  if (pid_dot == std::string_view::npos) return -1;
+  const std::string_view pid = name.substr(pid_dot + 1, last_dot - pid_dot - 1);
+  if (!digits(pid) || pid.size() > 9 || pid_dot < 4 || name.substr(pid_dot - 4, 4) != ".tmp") {
+    return -1;
+  }
+  return std::strtol(std::string(pid).c_str(), nullptr, 10);
 }
 
 }  // namespace
@@ -57,6 +76,20 @@ void WriteFileAtomic(const std::string& path, std::string_view contents) {
   AtomicFile file(path);
   file.Write(contents);
   file.Commit();
+}
+
+int RemoveStaleTemporaries(const std::string& folder) {
+  std::error_code ec;
+  int removed = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(folder, ec)) {
+    if (!entry.is_regular_file(ec)) continue;
+    const long pid = TempOwner(entry.path().filename().string());
+    if (pid <= 0) continue;
+    // Signal 0 only asks whether the process exists; EPERM means it does, under another user.
+    if (::kill(static_cast<pid_t>(pid), 0) == 0 || errno != ESRCH) continue;
+    removed += std::filesystem::remove(entry.path(), ec) ? 1 : 0;
+  }
+  return removed;
 }
 
 }  // namespace scanmerge::geom

@@ -36,4 +36,10 @@ class AtomicFile {
 // The whole file at once.
 void WriteFileAtomic(const std::string& path, std::string_view contents);
 
+// Removes from `folder` (not below it) the temporaries AtomicFile left behind in processes that no
+// longer run ("<name>.tmp.<pid>.<n>" with no live process <pid>): a process killed while writing
+// leaves its temp file, which no later run would otherwise touch. Those of live processes, and
+// every other file, stay. Returns how many were removed; a missing folder has none.
+int RemoveStaleTemporaries(const std::string& folder);
+
 }  // namespace scanmerge::geom

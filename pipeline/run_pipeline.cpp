@@ -4,6 +4,8 @@
 
 #include <fmt/format.h>
 
+#include "geom/atomic_file.h"
+
 namespace scanmerge::pipeline {
 namespace {
 
@@ -40,6 +42,10 @@ std::string ExportLine(const ExportSummary& summary) {
 }  // namespace
 
 PipelineSummary RunPipeline(const Workspace& workspace, const PipelineOptions& options) {
+  // A run killed part way leaves the temp files of the writes it was in (the manifest, a simulated
+  // scan); the stages' own outputs are staged and cleaned by the stages.
+  geom::RemoveStaleTemporaries(workspace.root().string());
+  geom::RemoveStaleTemporaries(workspace.scans().string());
   PipelineSummary summary;
   constexpr int kStages = 8;
   int index = 0;
