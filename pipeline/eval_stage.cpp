@@ -1519,7 +1519,7 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
           }
         }
       }
-      const int num_gt_stations = pieces ? int(stations.size()) : 0;
+      const int num_gt_stations = static_cast<int>(stations.size());
       const Completeness scores = ComputeCompleteness(clouds, sampler, indoor, completeness_options,
                                                       pieces ? &scanned : nullptr);
       const size_t gt_points = scores.num_ground_truth[0] + scores.num_ground_truth[1];

@@ -401,8 +401,6 @@ MergeResult ComputeBaseline(const MergeInputs& inputs, MergeBaseline baseline,
     sfm_from_scan = optimize::AlignScansToEachOther(points, normals, std::move(sfm_from_scan),
                                                     options.scan_icp_rounds,
                                                     options.scan_icp_source_points, options.icp);
-  }
-  if (baseline == MergeBaseline::kPointToPlaneIcp) {
     // Then the cameras (and points) refined with the aligned scans held.
     optimize::GeneralizedBaOptions held = options.solver;
     held.refine_scans = false;

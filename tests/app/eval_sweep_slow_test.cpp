@@ -11,6 +11,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "geom/json.h"
 #include "test_util.h"
 
 namespace scanmerge {
@@ -33,9 +34,7 @@ class EvalSweepSlow : public ::testing::Test {
   static void TearDownTestSuite() {
     if (!::testing::Test::HasFailure()) fs::remove_all(ws_);
   }
-  static json Read(const std::string& rel) {
-    return json::parse(testing::ReadBytes((ws_ / rel).string()));
-  }
+  static json Read(const std::string& rel) { return geom::ReadJsonFile(ws_ / rel); }
   static fs::path ws_;
 };
 
