@@ -1,5 +1,5 @@
-// Images/s and rays/s of the synthetic world's camera, and the laser scanner's points/s, on the
-// tiny temple.
+// Images/s and rays/s of the synthetic world's camera (by image width and texture samples per
+// pixel axis), and the laser scanner's points/s, on the tiny temple.
 #include <benchmark/benchmark.h>
 
 #include "render/ray_caster.h"
@@ -18,7 +18,7 @@ struct Fixture {
         renderer(scene, caster) {}
   Scene scene;
   render::RayCaster caster;
-  ViewRenderer renderer;
+  ViewRenderer renderer;  // default options
 };
 
 Fixture& World() {
@@ -35,15 +35,22 @@ void BM_RenderGroundView(benchmark::State& state) {
   const int width = static_cast<int>(state.range(0)), height = width * 2 / 3;
   GroundRigOptions rig;
   const auto views = GroundStationViews(station, CameraFromLens(1, width, height, 35, 36), rig);
+  ViewRenderOptions options;
+  options.texture_samples = static_cast<int>(state.range(1));
+  const ViewRenderer renderer(world.scene, world.caster, options);
   size_t i = 0;
   for (auto _ : state) {
-    benchmark::DoNotOptimize(world.renderer.Render(views[i++ % views.size()], 1));
+    benchmark::DoNotOptimize(renderer.Render(views[i++ % views.size()], 1));
   }
   state.SetItemsProcessed(state.iterations());
   state.counters["rays/s"] = benchmark::Counter(
       static_cast<double>(state.iterations()) * width * height, benchmark::Counter::kIsRate);
 }
-BENCHMARK(BM_RenderGroundView)->Arg(576)->Arg(1152)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_RenderGroundView)
+    ->ArgsProduct({{576, 1152}, {1, 2, 3}})
+    ->ArgNames({"width", "samples"})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 void BM_LaserScan(benchmark::State& state) {
   Fixture& world = World();

@@ -40,7 +40,7 @@ struct ViewRenderer::DirectionCache {
 
 void ViewRenderOptions::Check() const {
   if (!(outdoor_exposure > 0) || !(indoor_brightness > 0) || !(shot_noise >= 0) ||
-      !(read_noise >= 0)) {
+      !(read_noise >= 0) || texture_samples < 1 || texture_samples > 16) {
     throw std::invalid_argument("ViewRenderOptions: out of range");
   }
 }
@@ -56,6 +56,21 @@ ViewRenderer::ViewRenderer(const Scene& scene, const render::RayCaster& caster,
   face_normals_.reserve(scene.mesh.NumFaces());
   for (size_t f = 0; f < scene.mesh.NumFaces(); ++f)
     face_normals_.push_back(scene.mesh.FaceNormal(f).cast<float>());
+  const geom::Mesh& mesh = scene.mesh;
+  uv_jacobians_.assign(mesh.NumFaces(), Eigen::Matrix<float, 2, 3>::Zero());
+  if (mesh.uvs.empty()) return;
+  for (size_t f = 0; f < mesh.NumFaces(); ++f) {
+    // The plane's points p0 + b1 e1 + b2 e2 carry uv0 + b1 (uv1 - uv0) + b2 (uv2 - uv0); a step dp
+    // in it has b = G^-1 E^T dp with G = E^T E.
+    const Eigen::Vector3i& t = mesh.triangles[f];
+    Eigen::Matrix<float, 3, 2> e;
+    e << mesh.vertices[t[1]] - mesh.vertices[t[0]], mesh.vertices[t[2]] - mesh.vertices[t[0]];
+    const Eigen::Matrix2f g = e.transpose() * e;
+    if (!(std::abs(g.determinant()) > 1e-12f * g.squaredNorm())) continue;  // degenerate: points
+    Eigen::Matrix2f uv;
+    uv << mesh.uvs[t[1]] - mesh.uvs[t[0]], mesh.uvs[t[2]] - mesh.uvs[t[0]];
+    uv_jacobians_[f] = uv * g.inverse() * e.transpose();
+  }
 }
 
 std::shared_ptr<const render::Image<Eigen::Vector3f>> ViewRenderer::Directions(
@@ -80,11 +95,25 @@ float ViewRenderer::Exposure(bool indoor) const {
 }
 
 Rgb ViewRenderer::Albedo(int face, float u, float v) const {
+  return FilteredAlbedo(face, u, v, Eigen::Vector2f::Zero(), Eigen::Vector2f::Zero(), 1);
+}
+
+Rgb ViewRenderer::FilteredAlbedo(int face, float u, float v, const Eigen::Vector2f& duv_dx,
+                                 const Eigen::Vector2f& duv_dy, int k) const {
   const geom::Mesh& mesh = scene_.mesh;
   const Eigen::Vector3i& t = mesh.triangles[face];
   const Eigen::Vector2f uv =
       (1.0f - u - v) * mesh.uvs[t[0]] + u * mesh.uvs[t[1]] + v * mesh.uvs[t[2]];
-  return Evaluate(scene_.materials[mesh.material_ids[face]], uv);
+  const Material& material = scene_.materials[mesh.material_ids[face]];
+  Rgb sum = Rgb::Zero();
+  for (int j = 0; j < k; ++j) {
+    const float b = (static_cast<float>(j) + 0.5f) / static_cast<float>(k) - 0.5f;
+    for (int i = 0; i < k; ++i) {
+      const float a = (static_cast<float>(i) + 0.5f) / static_cast<float>(k) - 0.5f;
+      sum += Evaluate(material, uv + a * duv_dx + b * duv_dy);
+    }
+  }
+  return sum / static_cast<float>(k * k);
 }
 
 Rgb ViewRenderer::Sky(const Eigen::Vector3f& direction) const {
@@ -96,9 +125,12 @@ Rgb ViewRenderer::Sky(const Eigen::Vector3f& direction) const {
 
 Rgb ViewRenderer::Radiance(int face, float u, float v, const Eigen::Vector3f& ray_direction,
                            bool shadowed) const {
-  const Material& material = scene_.materials[scene_.mesh.material_ids[face]];
-  const Rgb albedo = Albedo(face, u, v);
-  if (material.emissive) return albedo;
+  return Shade(face, Albedo(face, u, v), ray_direction, shadowed);
+}
+
+Rgb ViewRenderer::Shade(int face, const Rgb& albedo, const Eigen::Vector3f& ray_direction,
+                        bool shadowed) const {
+  if (scene_.materials[scene_.mesh.material_ids[face]].emissive) return albedo;
   Eigen::Vector3f n = face_normals_[face];
   if (n.dot(ray_direction) > 0) n = -n;
   const Lighting& light = scene_.lighting;
@@ -168,12 +200,36 @@ RenderedView ViewRenderer::Render(const CapturedView& view, uint64_t seed) const
   for (const char ch : view.name) name_hash = (name_hash ^ static_cast<uint8_t>(ch)) * 16777619u;
   const uint32_t view_key = Hash(name_hash);
   const uint32_t noise_key = NoiseKey(seed);
+  const int k = options_.texture_samples;
+  // The step to the next pixel's ray where it meets the plane of the face hit; the way back at the
+  // last column or row. Zero where that ray misses the plane (the footprint is then a point).
+  auto footprint_step = [&](size_t i, size_t next, float sign, int face) -> Eigen::Vector2f {
+    const Eigen::Vector3f& normal = face_normals_[face];
+    const Eigen::Vector3f& d = world_directions[next];
+    const float reach = normal.dot(points[i] - centre), slant = normal.dot(d);
+    if (!(std::abs(slant) > 1e-6f) || !(reach / slant > 0.0f)) return Eigen::Vector2f::Zero();
+    return sign * (uv_jacobians_[face] * (centre + (reach / slant) * d - points[i]));
+  };
   for (size_t i = 0; i < n; ++i) {
     const render::Hit& hit = hits.pixels[i];
     const Eigen::Vector3f& dir = world_directions[i];
     Rgb radiance;
     if (hit.valid()) {
-      radiance = Radiance(static_cast<int>(hit.prim_id), hit.u, hit.v, dir, shadowed[i] != 0);
+      const int face = static_cast<int>(hit.prim_id);
+      Rgb albedo;
+      if (k == 1) {
+        albedo = Albedo(face, hit.u, hit.v);
+      } else {
+        const int x = static_cast<int>(i % w), y = static_cast<int>(i / w);
+        const Eigen::Vector2f duv_dx = w > 1 ? (x + 1 < w ? footprint_step(i, i + 1, 1.0f, face)
+                                                          : footprint_step(i, i - 1, -1.0f, face))
+                                             : Eigen::Vector2f::Zero();
+        const Eigen::Vector2f duv_dy = h > 1 ? (y + 1 < h ? footprint_step(i, i + w, 1.0f, face)
+                                                          : footprint_step(i, i - w, -1.0f, face))
+                                             : Eigen::Vector2f::Zero();
+        albedo = FilteredAlbedo(face, hit.u, hit.v, duv_dx, duv_dy, k);
+      }
+      radiance = Shade(face, albedo, dir, shadowed[i] != 0);
       out.depth.pixels[i] = hit.t * directions.pixels[i].z();
       out.face_id.pixels[i] = static_cast<int32_t>(hit.prim_id);
     } else {

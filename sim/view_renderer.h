@@ -27,6 +27,11 @@ struct ViewRenderOptions {
   float shot_noise = 0.012f;
   float read_noise = 0.003f;
   bool shadows = true;
+  // A pixel integrates the surface over its footprint, as a sensor does: k x k texture samples
+  // spread over the pixel's footprint on the hit face's plane (1 = point sampling). Point-sampled,
+  // a texture's fine grain aliases differently in every view and SIFT finds keypoints in that
+  // aliasing that no other image repeats.
+  int texture_samples = 2;
   void Check() const;
 };
 
@@ -52,6 +57,10 @@ class ViewRenderer {
                bool shadowed) const;
   // The albedo at a hit (for the scanner's intensity channel).
   Rgb Albedo(int face, float u, float v) const;
+  // The mean albedo over a pixel footprint on the face's plane: uv at `k x k` points of the
+  // parallelogram uv + a duv_dx + b duv_dy, a and b in (-1/2, 1/2).
+  Rgb FilteredAlbedo(int face, float u, float v, const Eigen::Vector2f& duv_dx,
+                     const Eigen::Vector2f& duv_dy, int k) const;
   // Exposure gain for a camera indoors or outdoors.
   float Exposure(bool indoor) const;
   // Sky radiance along a world direction.
@@ -68,6 +77,8 @@ class ViewRenderer {
 
  private:
   struct DirectionCache;
+  // Radiance of albedo `albedo` on face `face` (Radiance without the texture lookup).
+  Rgb Shade(int face, const Rgb& albedo, const Eigen::Vector3f& ray_direction, bool shadowed) const;
   // The camera-frame viewing directions of a camera's pixels, made once per set of intrinsics (a
   // rig's images share theirs).
   std::shared_ptr<const render::Image<Eigen::Vector3f>> Directions(
@@ -78,6 +89,8 @@ class ViewRenderer {
   ViewRenderOptions options_;
   Eigen::Vector3f sun_;
   std::vector<Eigen::Vector3f> face_normals_;  // the mesh's, made once: shading needs one a pixel
+  // Per face, uv per metre of its plane (duv = J dp for a step dp in it): a pixel's footprint.
+  std::vector<Eigen::Matrix<float, 2, 3>> uv_jacobians_;
   std::shared_ptr<DirectionCache> directions_;
 };
 

@@ -493,6 +493,80 @@ TEST(ViewRenderer, RejectsBadOptions) {
   options = {};
   options.indoor_brightness = std::numeric_limits<float>::quiet_NaN();
   EXPECT_THROW(ViewRenderer(wall.world.scene, *wall.world.caster, options), std::invalid_argument);
+  options = {};
+  options.texture_samples = 0;
+  EXPECT_THROW(ViewRenderer(wall.world.scene, *wall.world.caster, options), std::invalid_argument);
+  options.texture_samples = 17;
+  EXPECT_THROW(ViewRenderer(wall.world.scene, *wall.world.caster, options), std::invalid_argument);
+}
+
+// Mean and standard deviation of the images' luminance over every pixel.
+std::pair<double, double> LuminanceStats(const render::Image<geom::Rgb8>& image) {
+  double sum = 0.0, sum2 = 0.0;
+  for (const geom::Rgb8& c : image.pixels) {
+    const double l = Luminance(Rgb(Linear(c[0]), Linear(c[1]), Linear(c[2])));
+    sum += l;
+    sum2 += l * l;
+  }
+  const double n = static_cast<double>(image.pixels.size());
+  return {sum / n, std::sqrt(std::max(0.0, sum2 / n - (sum / n) * (sum / n)))};
+}
+
+TEST(ViewRenderer, PixelsAverageTheTextureOverTheirFootprint) {
+  // Bricks of 6 x 3 cm seen from 3 m at 40 px focal length: a pixel spans 7.5 cm of wall, so a
+  // point sample is one brick or joint at random and the footprint's mean is nearly the same
+  // everywhere.
+  World world;
+  SceneBuilder builder(&world.scene);
+  Material brick;
+  brick.name = "fine brick";
+  brick.kind = MaterialKind::kBrick;
+  brick.base = {0.15f, 0.08f, 0.05f};  // dark enough that the sunlit wall does not saturate
+  brick.accent = {0.25f, 0.25f, 0.22f};
+  brick.detail = {0.03f, 0.03f, 0.03f};
+  brick.feature_size = 0.06f;
+  brick.contrast = 0.5f;
+  brick.noise = 0.3f;
+  const int fine = builder.AddMaterial(brick);
+  const int flat = builder.AddMaterial(Uniform(0.4f));
+  builder.AddPolygon({{-4, 0, 0}, {-4, 0, 3}, {1, 0, 3}, {1, 0, 0}}, Vector3d::UnitX(), fine, 0);
+  builder.AddPolygon({{9, 0, 0}, {9, 0, 3}, {14, 0, 3}, {14, 0, 0}}, Vector3d::UnitX(), flat, 0);
+  world.Commit();
+  auto render = [&](int samples, const Vector3d& x) {
+    ViewRenderOptions options = Noiseless();
+    options.texture_samples = samples;
+    const ViewRenderer renderer(world.scene, *world.caster, options);
+    return renderer.Render(View(40, 30, 40.0, geom::LookAt(Vector3d(x.x(), -3, 1.5), x)), 1).rgb;
+  };
+  const Vector3d bricks(-1.5, 0, 1.5), plain(11.5, 0, 1.5);
+  const render::Image<geom::Rgb8> point = render(1, bricks), box = render(4, bricks);
+  const render::Image<geom::Rgb8> converged = render(16, bricks);
+  const auto [mean_point, std_point] = LuminanceStats(point);
+  const auto [mean_box, std_box] = LuminanceStats(box);
+  ASSERT_GT(std_point, 0.1 * mean_point);  // point samples do see bricks and joints
+  EXPECT_LT(std_box, 0.5 * std_point) << "point " << std_point << ", box " << std_box;
+  // Each box-filtered pixel is near the footprint's mean (16 x 16 samples); a point sample is not.
+  auto mean_abs_diff = [&](const render::Image<geom::Rgb8>& image) {
+    double sum = 0.0;
+    for (size_t i = 0; i < image.pixels.size(); ++i) {
+      for (int c = 0; c < 3; ++c) sum += std::abs(image.pixels[i][c] - converged.pixels[i][c]);
+    }
+    return sum / (3.0 * static_cast<double>(image.pixels.size()));
+  };
+  EXPECT_LT(mean_abs_diff(box), 3.0);
+  EXPECT_GT(mean_abs_diff(point), 4.0 * mean_abs_diff(box));
+  // A uniform wall is the same whatever the samples.
+  const render::Image<geom::Rgb8> one = render(1, plain), three = render(3, plain);
+  for (size_t i = 0; i < one.pixels.size(); ++i) ExpectRgbNear(three.pixels[i], one.pixels[i]);
+
+  // With no footprint, the filtered albedo is the point's.
+  ViewRenderer renderer(world.scene, *world.caster, Noiseless());
+  for (int face : {0, 1}) {
+    const Rgb point = renderer.Albedo(face, 0.3f, 0.2f);
+    const Rgb filtered = renderer.FilteredAlbedo(face, 0.3f, 0.2f, Eigen::Vector2f::Zero(),
+                                                 Eigen::Vector2f::Zero(), 3);
+    EXPECT_LT((point - filtered).cwiseAbs().maxCoeff(), 1e-6f);
+  }
 }
 
 }  // namespace
