@@ -482,17 +482,18 @@ GeneralizedBaSummary RunGeneralizedBundleAdjustment(
   }
 
   const auto add_reprojection = [&](const geom::Image& image, const geom::Camera& camera,
-                                    const Eigen::Vector2d& xy, double sigma_px, double* point) {
+                                    const Eigen::Vector2d& xy, double sigma_px, double* point,
+                                    ceres::LossFunction* loss) {
     const int station = station_of(image);
     const size_t i = image_index.at(image.image_id);
     if (station < 0) {
-      return problem.AddResidualBlock(ReprojectionCost::Create(camera, xy, sigma_px),
-                                      reprojection_loss, rotation_of(i), translation_of(i), point);
+      return problem.AddResidualBlock(ReprojectionCost::Create(camera, xy, sigma_px), loss,
+                                      rotation_of(i), translation_of(i), point);
     }
     return problem.AddResidualBlock(
         StationReprojectionCost::Create(camera, xy, sigma_px,
                                         stations.offset_of_image.at(image.image_id)),
-        reprojection_loss, rotation_of(i), center_of(station), point);
+        loss, rotation_of(i), center_of(station), point);
   };
 
   // Reprojection terms: every observation in front of its camera of a point seen twice or tied to
@@ -525,8 +526,8 @@ GeneralizedBaSummary RunGeneralizedBundleAdjustment(
     }
     double* xyz = &point_params[3 * point_index.at(point.point3D_id)];
     for (const Observation& o : observations) {
-      reprojection_blocks.push_back(
-          add_reprojection(*o.image, *o.camera, o.xy, options.reprojection_sigma_px, xyz));
+      reprojection_blocks.push_back(add_reprojection(
+          *o.image, *o.camera, o.xy, options.reprojection_sigma_px, xyz, reprojection_loss));
       ++observations_per_image[o.image->image_id];
     }
     if (!problem.HasParameterBlock(xyz)) problem.AddParameterBlock(xyz, 3);
@@ -544,6 +545,8 @@ GeneralizedBaSummary RunGeneralizedBundleAdjustment(
   // they would carry nothing).
   size_t next_mesh_point = model->points3D.size();
   for (const SpaceCorrespondence& c : correspondences) {
+    std::vector<ceres::ResidualBlockId>& blocks =
+        c.kind == SpaceTermKind::kGround ? ground_blocks : aerial_blocks;
     double* point = nullptr;
     if (c.point3D_id == geom::kInvalidPoint3DId) {
       if (omega_zero) continue;
@@ -568,13 +571,18 @@ GeneralizedBaSummary RunGeneralizedBundleAdjustment(
       point = &point_params[3 * next_mesh_point++];
       std::copy_n(initial.data(), 3, point);
       // The match's uncertainty is in this observation: a synthetic pixel spans footprint * f / z
-      // captured pixels (about 3 for a ground image matched to its station's cube face).
+      // captured pixels (about 3 for a ground image matched to its station's cube face). The
+      // observation exists only by a synthetic-to-captured match, so it is part of the space term
+      // and weighted by omega (the paper's omega balances the captured-to-captured matches against
+      // the synthetic-to-captured ones). Weighted as the SfM's own, its stiffness and the space
+      // term's would act in series: omega could never make the laser outweigh the images, and the
+      // sweep flattened instead of rising again at large omega.
       const double match_px = options.space_sigma_match_px * c.footprint *
                               (0.5 * (camera->FocalX() + camera->FocalY())) /
                               (image->cam_from_world * laser).z();
-      reprojection_blocks.push_back(
-          add_reprojection(*image, *camera, c.xy_captured,
-                           std::hypot(options.reprojection_sigma_px, match_px), point));
+      blocks.push_back(add_reprojection(*image, *camera, c.xy_captured,
+                                        std::hypot(options.reprojection_sigma_px, match_px), point,
+                                        space_loss));
       ++observations_per_image[image->image_id];
       point_blocks.push_back(point);
       ++summary.num_mesh_points;
@@ -586,17 +594,11 @@ GeneralizedBaSummary RunGeneralizedBundleAdjustment(
     const double match_sigma =
         c.point3D_id == geom::kInvalidPoint3DId ? 0.0 : options.space_sigma_match_px * c.footprint;
     const double sigma = std::hypot(laser_sigma, match_sigma);
-    const ceres::ResidualBlockId id = problem.AddResidualBlock(
-        SpaceCost::Create(c.point_in_scan, sigma), space_loss, scan_rotation(c.scan),
-        scan_translation(c.scan), scale_of(c.scan), point);
-    if (c.kind == SpaceTermKind::kGround) {
-      ground_blocks.push_back(id);
-    } else {
-      aerial_blocks.push_back(id);
-    }
+    blocks.push_back(problem.AddResidualBlock(SpaceCost::Create(c.point_in_scan, sigma), space_loss,
+                                              scan_rotation(c.scan), scan_translation(c.scan),
+                                              scale_of(c.scan), point));
+    ++(c.kind == SpaceTermKind::kGround ? summary.num_ground : summary.num_aerial);
   }
-  summary.num_ground = static_cast<int>(ground_blocks.size());
-  summary.num_aerial = static_cast<int>(aerial_blocks.size());
 
   // Manifolds and what is held. A station's centre is held when its images together have too few
   // terms, and has one prior, as one camera centre.

@@ -31,7 +31,9 @@
 // Correspondences whose SfM side is a mesh hit (no SfM point) get a new point with the single
 // observation of the captured image plus the space term: the match says that this pixel of image j
 // sees that laser point, which constrains camera j against the scan (2 + 3 equations for 3
-// unknowns). The observation's sigma includes the match's (see space_sigma_match_px). Holding the
+// unknowns). The observation's sigma includes the match's (see space_sigma_match_px), and it
+// counts as part of the space term (weighted by omega, summed in its kind's cost): it comes from a
+// synthetic-to-captured match, the side of the balance omega weights. Holding the
 // mesh hit fixed instead would tie the scan to the mesh, which is built from the very SfM points
 // being corrected. The new point starts on the captured pixel's ray at the foot of the laser point
 // under the scan's initial similarity, not at the mesh hit: where the SfM is sparse the mesh is
@@ -144,8 +146,8 @@ LinearSolver ChooseLinearSolver(const GeneralizedBaOptions& options, int num_ima
 // Sums of rho(E) over each term, unweighted (omega not applied): the paper's sums in Eq. cost.
 struct GbaTermCosts {
   double reprojection = 0.0;  // C_R
-  double ground = 0.0;        // sum_m rho(E_S^G)
-  double aerial = 0.0;        // sum_n rho(E_S^A)
+  double ground = 0.0;        // sum_m rho(E_S^G), a mesh hit's observation included
+  double aerial = 0.0;        // sum_n rho(E_S^A), likewise
   double space() const { return ground + aerial; }
 };
 

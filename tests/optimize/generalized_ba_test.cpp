@@ -437,6 +437,69 @@ TEST(GeneralizedBa, HuberDownweightsAnOutlier) {
   EXPECT_LT(huber.scan1_origin, 0.5 * squared.scan1_origin);
 }
 
+// A mesh hit's observation comes from a synthetic-to-captured match, so it belongs to the space
+// term: C_R holds the SfM's own observations alone, and omega weighs the observation with its
+// space term. Mesh hits in one image whose pixels are all 2 px off, against scans held in place,
+// then turn that camera towards them more as omega grows, without the limit that a fixed weight on
+// the observations would set (the space terms stiffen, the observations would not).
+TEST(GeneralizedBa, MeshHitObservationsAreSpaceTermsWeightedByOmega) {
+  const Scene scene = MakeScene(21, 0.5, 0.002);
+  const geom::Image& first = *scene.truth.images.Find(1);
+  // The track points' own terms tie the SfM to the held scans; the mesh hits are added to them.
+  std::vector<SpaceCorrespondence> hits = scene.correspondences;
+  for (const SpaceCorrespondence& c : scene.correspondences) {
+    if (c.point3D_id == geom::kInvalidPoint3DId) continue;
+    for (const geom::TrackElement& element : scene.truth.points3D.Find(c.point3D_id)->track) {
+      if (element.image_id != first.image_id) continue;
+      SpaceCorrespondence hit = c;
+      hit.point3D_id = geom::kInvalidPoint3DId;
+      hit.image_id = first.image_id;
+      hit.xy_captured = first.points2D[element.point2D_idx].xy + Eigen::Vector2d(2.0, 0.0);
+      hit.point_in_sfm = scene.truth.points3D.Find(c.point3D_id)->xyz;
+      hits.push_back(hit);
+    }
+  }
+  ASSERT_GE(hits.size(), scene.correspondences.size() + 20);
+  GeneralizedBaOptions options = TestOptions();
+  options.huber_delta = 1e6;  // least squares: rho(E) = E
+  options.refine_scans = false;
+  options.camera_rotation_sigma_deg = 0.0;  // no prior to hold the camera either
+  options.camera_center_sigma = 0.0;
+  const geom::Camera& camera = *scene.truth.cameras.Find(1);
+  auto solve = [&](double omega) {
+    Start s{scene.truth, scene.sfm_from_scan, hits};
+    options.omega = omega;
+    const GeneralizedBaSummary summary =
+        RunGeneralizedBundleAdjustment(options, s.correspondences, &s.model, &s.sfm_from_scan);
+    double reprojection = 0.0;  // the SfM's own observations, by hand
+    for (const geom::Point3D& point : s.model.points3D) {
+      for (const geom::TrackElement& element : point.track) {
+        const geom::Image& image = *s.model.images.Find(element.image_id);
+        const Eigen::Vector2d r = camera.ImgFromCam(image.cam_from_world * point.xyz) -
+                                  image.points2D[element.point2D_idx].xy;
+        reprojection += r.squaredNorm() / std::pow(options.reprojection_sigma_px, 2);
+      }
+    }
+    EXPECT_NEAR(summary.final.reprojection, reprojection, 1e-6 * reprojection) << omega;
+    double disagreement = 0.0;  // mean pixel distance of a mesh hit's laser point from its pixel
+    int num_hits = 0;
+    for (const SpaceCorrespondence& c : s.correspondences) {
+      if (c.point3D_id != geom::kInvalidPoint3DId) continue;
+      ++num_hits;
+      const geom::Image& image = *s.model.images.Find(c.image_id);
+      disagreement +=
+          (camera.ImgFromCam(image.cam_from_world * (s.sfm_from_scan[c.scan] * c.point_in_scan)) -
+           c.xy_captured)
+              .norm();
+    }
+    return disagreement / num_hits;
+  };
+  const double weak = solve(0.01), strong = solve(1.0), stronger = solve(100.0);
+  EXPECT_GT(weak, 1.5);
+  EXPECT_LT(strong, 0.9 * weak);  // 1.76, 1.42 and 0.64 px; held at 1.1 to 1.5 px when unweighted
+  EXPECT_LT(stronger, 0.6 * strong);
+}
+
 TEST(GeneralizedBa, HeldScansStayAndCamerasMoveToThem) {
   const Scene scene = MakeScene(11, 0.5, 0.005);
   Start start = Perturb(scene, 12);
