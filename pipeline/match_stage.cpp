@@ -270,12 +270,12 @@ Eigen::Vector3d SurfaceAtFeature(const SynthView& view, const render::SplatOutpu
                                  const Eigen::Vector2d& xy) {
   const int px = static_cast<int>(std::floor(xy.x()));
   const int py = static_cast<int>(std::floor(xy.y()));
-  const Eigen::Vector3d ray = view.camera.CamFromImg(xy).homogeneous();
   const double pixel_depth = images.depth(px, py);
 
-  // The plane of the winning laser points of the 3 x 3 real pixels around xy that lie within 2 %
-  // of its pixel's depth (one surface), met by xy's ray.
+  // The winning laser points of the 3 x 3 real pixels around xy that lie within 2 % of its pixel's
+  // depth (one surface), and how far each lies from its pixel's centre in the image.
   std::array<Eigen::Vector3d, 9> in_view;
+  Eigen::Vector2d offset_sum = Eigen::Vector2d::Zero();
   int n = 0;
   for (int y = py - 1; y <= py + 1; ++y) {
     for (int x = px - 1; x <= px + 1; ++x) {
@@ -285,10 +285,17 @@ Eigen::Vector3d SurfaceAtFeature(const SynthView& view, const render::SplatOutpu
       }
       const int32_t index = images.index(x, y);
       if (index < 0 || static_cast<size_t>(index) >= points_in_scan.size()) continue;
-      in_view[n++] = view.cam_from_scan * points_in_scan[index].cast<double>();
+      in_view[n] = view.cam_from_scan * points_in_scan[index].cast<double>();
+      offset_sum += view.camera.ImgFromCam(in_view[n]) - Eigen::Vector2d(x + 0.5, y + 0.5);
+      ++n;
     }
   }
   if (n >= 5) {
+    // Each pixel shows its winner's colour at the pixel's centre, so the surface's pattern is
+    // displaced in the image by the winners' offsets from their centres: on a slant all of them
+    // sit towards the near edge, and a keypoint found at xy sees the surface at xy + that offset.
+    const Eigen::Vector3d ray = view.camera.CamFromImg(xy + offset_sum / n).homogeneous();
+    // The plane of the winners, met by that ray.
     Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
     for (int i = 0; i < n; ++i) centroid += in_view[i];
     centroid /= n;
@@ -304,7 +311,7 @@ Eigen::Vector3d SurfaceAtFeature(const SynthView& view, const render::SplatOutpu
       return view.cam_from_scan.Inverse() * (depth * ray);
     }
   }
-  return view.cam_from_scan.Inverse() * (pixel_depth * ray);
+  return view.cam_from_scan.Inverse() * (pixel_depth * view.camera.CamFromImg(xy).homogeneous());
 }
 
 void MatchStageOptions::Check() const {

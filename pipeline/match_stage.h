@@ -73,14 +73,17 @@ struct MatchStageSummary {
 };
 
 // Where the laser surface lies at a synthetic keypoint `xy` (pixels, centre of the top-left pixel
-// (0.5, 0.5)) of `view`, in the scan frame, on xy's own ray: where the ray meets the plane fitted
-// to the laser points (points_in_scan, by the index image) that won the real pixels of the 3 x 3
-// around xy within 2 % of its pixel's depth, when there are five or more and the meeting lies
-// within 2 % of that depth; else at the depth of xy's pixel. The rendered depth itself is biased:
-// the depth test keeps each pixel's nearest point, which on a surface seen at a slant lies at the
-// pixel's near edge, up to half a pixel towards the camera (4 cm on an aerial view), and
-// interpolating those depths keeps the bias; the winning points themselves lie on the surface. xy's
-// pixel must hold a laser point (real or filled).
+// (0.5, 0.5)) of `view`, in the scan frame: on the plane fitted to the laser points
+// (points_in_scan, by the index image) that won the real pixels of the 3 x 3 around xy within 2 %
+// of its pixel's depth, when there are five or more and the plane lies within 2 % of that depth;
+// else at the depth of xy's pixel on xy's ray. The depth test keeps each pixel's nearest point,
+// which on a surface seen at a slant lies at the pixel's near edge, up to half a pixel towards the
+// camera (4 cm on an aerial view): so the rendered depth is biased, and so is the image, which
+// shows each winner's colour at its pixel's centre, its pattern displaced by the winners' offsets.
+// On the plane the point is taken on the ray through xy plus the winners' mean offset from their
+// pixels' centres, where the surface the keypoint saw lies; that is half a synthetic pixel, 1.5
+// pixels of a ground image matched to a cube face, the same way for a whole scan. xy's pixel must
+// hold a laser point (real or filled).
 Eigen::Vector3d SurfaceAtFeature(const SynthView& view, const render::SplatOutput& images,
                                  std::span<const Eigen::Vector3f> points_in_scan,
                                  const Eigen::Vector2d& xy);

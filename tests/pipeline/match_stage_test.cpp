@@ -58,15 +58,18 @@ double ReprojectionError(const PlaneView& p, const Eigen::Vector3d& point_in_sca
   return (p.view.camera.ImgFromCam(p.view.cam_from_scan * point_in_scan) - xy).norm();
 }
 
-// The lifted point lies on the keypoint's own ray, on the surface: not at the pixel's centre, and
-// not at the depth the splatter kept, which on a slant is its pixel's nearest.
-TEST(SurfaceAtFeature, LiesOnTheKeypointsRayAndTheSurface) {
-  for (const double winner_x : {0.0, -0.5}) {
+// The lifted point lies on the surface where the keypoint saw it: the image shows each winner's
+// colour at its pixel's centre, so with the winners at their pixels' left edges (a slant) the
+// pattern at xy is the surface's at xy - 0.5 px. Not at the pixel's centre, and not at the depth
+// the splatter kept, which on a slant is its pixel's nearest.
+TEST(SurfaceAtFeature, LiesOnTheSurfaceWhereTheKeypointSawIt) {
+  for (const double winner_x : {0.0, -0.5, 0.3}) {
     const PlaneView p = MakePlaneView(winner_x);
     for (const Eigen::Vector2d& xy : {Eigen::Vector2d(20.5, 10.5), Eigen::Vector2d(20.93, 10.07),
                                       Eigen::Vector2d(33.21, 30.66)}) {
       const Eigen::Vector3d point = Lift(p, xy);
-      EXPECT_LT(ReprojectionError(p, point, xy), 1e-6) << xy.transpose();
+      EXPECT_LT(ReprojectionError(p, point, xy + Eigen::Vector2d(winner_x, 0.0)), 1e-6)
+          << winner_x << " " << xy.transpose();
       EXPECT_LT(PlaneDistance(p, point), 1e-5) << winner_x << " " << xy.transpose();
     }
   }
@@ -95,7 +98,7 @@ TEST(SurfaceAtFeature, LeavesOutNeighboursAcrossAStepOrFilled) {
     }
     const Eigen::Vector2d xy(20.7, 10.9);
     const Eigen::Vector3d point = Lift(p, xy);
-    EXPECT_LT(ReprojectionError(p, point, xy), 1e-6);
+    EXPECT_LT(ReprojectionError(p, point, xy + Eigen::Vector2d(-0.5, 0.0)), 1e-6);
     EXPECT_LT(PlaneDistance(p, point), 1e-5) << step;
   }
 }
