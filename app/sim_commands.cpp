@@ -44,6 +44,7 @@ struct SimArgs {
   std::string out;
   int max_stations = 0;
   bool no_aerial = false;
+  int texture_samples = 1;
   std::string assets;
 };
 
@@ -71,6 +72,10 @@ void RegisterSimCommands(CLI::App& app, CommandRegistry* registry) {
   sim->add_option("--out", sim_args->out, "new workspace folder")->required();
   sim->add_option("--max-stations", sim_args->max_stations, "keep only n ground stations (0: all)");
   sim->add_flag("--no-aerial", sim_args->no_aerial, "no aerial images");
+  sim->add_option("--texture-samples", sim_args->texture_samples,
+                  "k: the camera averages k x k texture samples over each pixel (1..16; 1: the "
+                  "pixel's centre)")
+      ->capture_default_str();
   sim->add_option("--assets", sim_args->assets, "assets folder (default: the source tree's)");
   registry->Add(sim, [sim_args] {
     sim::WorldOptions options;
@@ -79,6 +84,7 @@ void RegisterSimCommands(CLI::App& app, CommandRegistry* registry) {
     options.seed = sim_args->seed;
     options.max_stations = sim_args->max_stations;
     options.aerial = !sim_args->no_aerial;
+    options.render.texture_samples = sim_args->texture_samples;
     options.assets_dir = AssetsDir(sim_args->assets);
     PrintSummary(sim::SimulateWorkspace(options, sim_args->out), sim_args->out);
     return 0;

@@ -27,11 +27,13 @@ struct ViewRenderOptions {
   float shot_noise = 0.012f;
   float read_noise = 0.003f;
   bool shadows = true;
-  // A pixel integrates the surface over its footprint, as a sensor does: k x k texture samples
-  // spread over the pixel's footprint on the hit face's plane (1 = point sampling). Point-sampled,
-  // a texture's fine grain aliases differently in every view and SIFT finds keypoints in that
-  // aliasing that no other image repeats.
-  int texture_samples = 2;
+  // k x k texture samples spread over the pixel's footprint on the hit face's plane, so that a
+  // pixel integrates the surface as a sensor does; 1 samples the pixel's centre alone (the worlds
+  // the tests and the README figures were made with). Point-sampled, a texture's fine grain aliases
+  // differently in every view and SIFT finds keypoints in that aliasing that no other image
+  // repeats: on `small`, 2 gives an SfM of 46,956 points (2.85 observations each) where 1 gives
+  // 28,852 (2.62), for a fifth more render time.
+  int texture_samples = 1;
   void Check() const;
 };
 

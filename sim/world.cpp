@@ -211,6 +211,10 @@ void WorldOptions::Check() const {
   if (!(reference_max_plane_distance > 0.0)) {
     throw Error("", "reference_max_plane_distance", "must be > 0");
   }
+  if (render.texture_samples < 1 || render.texture_samples > 16) {
+    throw Error("", "--texture-samples",
+                "must be in 1..16, got " + std::to_string(render.texture_samples));
+  }
   error.Check();
   render.Check();
 }
@@ -398,6 +402,7 @@ WorldSummary SimulateWorkspace(const WorldOptions& options, const fs::path& work
                            {"seed", options.seed},
                            {"max_stations", options.max_stations},
                            {"aerial", options.aerial},
+                           {"texture_samples", options.render.texture_samples},
                            {"triangles", summary.num_triangles},
                            {"ground_stations", summary.num_ground_stations},
                            {"indoor_stations", summary.num_indoor_stations},

@@ -562,10 +562,10 @@ TEST(ViewRenderer, PixelsAverageTheTextureOverTheirFootprint) {
   // With no footprint, the filtered albedo is the point's.
   ViewRenderer renderer(world.scene, *world.caster, Noiseless());
   for (int face : {0, 1}) {
-    const Rgb point = renderer.Albedo(face, 0.3f, 0.2f);
+    const Rgb sampled = renderer.Albedo(face, 0.3f, 0.2f);
     const Rgb filtered = renderer.FilteredAlbedo(face, 0.3f, 0.2f, Eigen::Vector2f::Zero(),
                                                  Eigen::Vector2f::Zero(), 3);
-    EXPECT_LT((point - filtered).cwiseAbs().maxCoeff(), 1e-6f);
+    EXPECT_LT((sampled - filtered).cwiseAbs().maxCoeff(), 1e-6f);
   }
 }
 

@@ -118,6 +118,7 @@ TEST(World, WritesAWorkspaceThatLaterStagesCanRead) {
   sampling.patch_size = world.at("gt_patch_size").get<double>();
   EXPECT_DOUBLE_EQ(sampling.spacing, 0.005);
   EXPECT_DOUBLE_EQ(world.at("reference_radius").get<double>(), 0.1);
+  EXPECT_EQ(world.at("texture_samples").get<int>(), 1);
   const geom::Mesh mesh = geom::ReadPlyMesh((ws / "truth" / "mesh.ply").string());
   EXPECT_EQ(geom::SurfaceSampler(mesh, sampling).NumSamples(), summary.num_gt_points);
   EXPECT_EQ(world.at("gt_points").get<size_t>(), summary.num_gt_points);
@@ -172,6 +173,11 @@ TEST(World, BadOptionsAreErrors) {
   options = TinyOptions();
   options.scene = "castle";
   EXPECT_THROW(BuildWorld(options), Error);
+  for (int samples : {0, 17}) {
+    options = TinyOptions();
+    options.render.texture_samples = samples;
+    EXPECT_THROW(BuildWorld(options), Error) << samples;
+  }
 }
 
 }  // namespace
