@@ -15,6 +15,9 @@ namespace {
 
 // Canny works on 16-bit derivatives: log-depth steps are scaled so that a step of 1 is this much.
 constexpr double kLogDepthScale = 1000.0;
+// Pixels (of the image SIFT runs on) by which OpenCV's SIFT reports keypoints right of and below
+// where they are; see DetectSift.
+constexpr double kSiftUpscaleOffset = 0.25;
 
 // OpenCV 4.6's SIFT takes 8-bit grey only (it converts to float itself, scaled as it expects).
 cv::Mat Grey(const render::Image<geom::Rgb8>& image) {
@@ -106,9 +109,15 @@ FeatureSet DetectSift(const render::Image<geom::Rgb8>& image, const SiftOptions&
   out.xy.reserve(keypoints.size());
   out.descriptors.resize(static_cast<Eigen::Index>(keypoints.size()), 128);
   for (size_t i = 0; i < keypoints.size(); ++i) {
-    // OpenCV puts the centre of the top-left pixel at (0, 0); COLMAP at (0.5, 0.5).
-    out.xy.emplace_back((keypoints[i].pt.x + 0.5) * to_full_x,
-                        (keypoints[i].pt.y + 0.5) * to_full_y);
+    // OpenCV puts the centre of the top-left pixel at (0, 0); COLMAP at (0.5, 0.5). Its SIFT also
+    // reports every keypoint a quarter pixel right of and below where it is: its first octave is
+    // the image doubled by centre-aligned bilinear resizing, where pixel x_d lies at x_d / 2 - 1/4
+    // of the input, and it halves x_d alone (OpenCV's enable_precise_upscale, off by default,
+    // exists for this). Left in, the offset cancels between two upright images at the same scale,
+    // but a cube face on its side or upside down turns it against the photo's: 1.5 px of a
+    // ground image.
+    out.xy.emplace_back((keypoints[i].pt.x - kSiftUpscaleOffset + 0.5) * to_full_x,
+                        (keypoints[i].pt.y - kSiftUpscaleOffset + 0.5) * to_full_y);
     const float* d = descriptors.ptr<float>(static_cast<int>(i));
     Eigen::Map<const Eigen::Matrix<float, 1, 128>> row(d);
     if (options.root_sift) {

@@ -96,6 +96,46 @@ TEST(FeatureMatching, RecoversRotatedAndShiftedImage) {
   EXPECT_TRUE(MatchAndVerify(FeatureSet(), fb, MatchOptions(), nullptr).empty());
 }
 
+// Gaussian blobs drawn at known places are found there, in COLMAP's convention, at full size and
+// at a third of it: no quarter-pixel offset from SIFT's doubled first octave survives.
+TEST(FeatureMatching, KeypointsLieWhereTheBlobsAre) {
+  for (const double scale : {1.0, 1.0 / 3.0}) {
+    Eigen::Vector2d sum = Eigen::Vector2d::Zero();
+    int found = 0;
+    for (int trial = 0; trial < 30; ++trial) {
+      const double sigma = (2.0 + 0.05 * trial) / scale;
+      const Eigen::Vector2d centre(0.5 + 60.0 / scale + trial * 2.37,
+                                   0.5 + 80.0 / scale + trial * 1.13);
+      const int size = static_cast<int>(200 / scale);
+      ColorImage image(size, size, {50, 50, 50});
+      for (int y = 0; y < size; ++y) {
+        for (int x = 0; x < size; ++x) {
+          const double r2 = (Eigen::Vector2d(x + 0.5, y + 0.5) - centre).squaredNorm();
+          const auto v =
+              static_cast<uint8_t>(std::lround(50 + 150 * std::exp(-r2 / (2 * sigma * sigma))));
+          image(x, y) = {v, v, v};
+        }
+      }
+      const FeatureSet features = DetectSift(image, SiftOptions(), scale);
+      double best = std::numeric_limits<double>::infinity();
+      Eigen::Vector2d nearest = Eigen::Vector2d::Zero();
+      for (const Eigen::Vector2d& xy : features.xy) {
+        if ((xy - centre).norm() < best) {
+          best = (xy - centre).norm();
+          nearest = xy;
+        }
+      }
+      if (best > 3.0 / scale) continue;
+      sum += nearest - centre;
+      ++found;
+    }
+    ASSERT_GE(found, 25) << scale;
+    const Eigen::Vector2d mean = sum / found;
+    // In pixels of the image SIFT ran on: uncorrected, the mean is (0.25, 0.25).
+    EXPECT_LT(mean.cwiseAbs().maxCoeff() * scale, 0.05) << scale << ": " << mean.transpose();
+  }
+}
+
 TEST(FeatureMatching, UnrelatedImagesGiveNoVerifiedMatches) {
   const FeatureSet fa = DetectSift(TexturedImage(320, 240, 1), SiftOptions());
   const FeatureSet fb = DetectSift(TexturedImage(320, 240, 2), SiftOptions());
