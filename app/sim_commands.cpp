@@ -5,6 +5,7 @@
 #include <memory>
 #include <string>
 
+#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include "app/commands.h"
@@ -72,9 +73,11 @@ void RegisterSimCommands(CLI::App& app, CommandRegistry* registry) {
   sim->add_option("--out", sim_args->out, "new workspace folder")->required();
   sim->add_option("--max-stations", sim_args->max_stations, "keep only n ground stations (0: all)");
   sim->add_flag("--no-aerial", sim_args->no_aerial, "no aerial images");
-  sim->add_option("--texture-samples", sim_args->texture_samples,
-                  "k: the camera averages k x k texture samples over each pixel (1..16; 1: the "
-                  "pixel's centre)")
+  sim->add_option(
+         "--texture-samples", sim_args->texture_samples,
+         fmt::format("k: the camera averages k x k texture samples over each pixel (1..{}; "
+                     "1: the pixel's centre)",
+                     sim::ViewRenderOptions::kMaxTextureSamples))
       ->capture_default_str();
   sim->add_option("--assets", sim_args->assets, "assets folder (default: the source tree's)");
   registry->Add(sim, [sim_args] {

@@ -245,9 +245,22 @@ std::vector<geom::Sim3> AlignScansToEachOther(std::span<const std::vector<Eigen:
       const geom::Sim3 scan_from_world = world_from_scan[i].Inverse();
       for (size_t j = 0; j < points.size(); ++j) {
         if (j == i) continue;
+        if (reach[i].isEmpty()) continue;
         const geom::Sim3 i_from_j = scan_from_world * world_from_scan[j];
         const Eigen::Matrix3f rotation = i_from_j.rotation.toRotationMatrix().cast<float>();
+        // The reach seen from scan j (the box of its corners there, a millimetre wider than
+        // rounding could need): the points outside it are not moved into scan i's frame at all.
+        const geom::Sim3 j_from_i = i_from_j.Inverse();
+        Eigen::AlignedBox3f reach_in_j;
+        for (int c = 0; c < 8; ++c) {
+          const Eigen::Vector3d corner =
+              reach[i].corner(static_cast<Eigen::AlignedBox3f::CornerType>(c)).cast<double>();
+          reach_in_j.extend((j_from_i * corner).cast<float>());
+        }
+        reach_in_j.min().array() -= 1e-3f;
+        reach_in_j.max().array() += 1e-3f;
         for (size_t k = 0; k < points[j].size(); ++k) {
+          if (!reach_in_j.contains(points[j][k])) continue;
           const Eigen::Vector3f p = (i_from_j * points[j][k].cast<double>()).cast<float>();
           if (!reach[i].contains(p)) continue;
           target.push_back(p);

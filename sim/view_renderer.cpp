@@ -40,7 +40,7 @@ struct ViewRenderer::DirectionCache {
 
 void ViewRenderOptions::Check() const {
   if (!(outdoor_exposure > 0) || !(indoor_brightness > 0) || !(shot_noise >= 0) ||
-      !(read_noise >= 0) || texture_samples < 1 || texture_samples > 16) {
+      !(read_noise >= 0) || texture_samples < 1 || texture_samples > kMaxTextureSamples) {
     throw std::invalid_argument("ViewRenderOptions: out of range");
   }
 }

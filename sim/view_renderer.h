@@ -34,6 +34,7 @@ struct ViewRenderOptions {
   // repeats: on `small`, 2 gives an SfM of 46,956 points (2.85 observations each) where 1 gives
   // 28,852 (2.62), for a fifth more render time.
   int texture_samples = 1;
+  static constexpr int kMaxTextureSamples = 16;
   void Check() const;
 };
 

@@ -211,9 +211,11 @@ void WorldOptions::Check() const {
   if (!(reference_max_plane_distance > 0.0)) {
     throw Error("", "reference_max_plane_distance", "must be > 0");
   }
-  if (render.texture_samples < 1 || render.texture_samples > 16) {
+  if (render.texture_samples < 1 ||
+      render.texture_samples > ViewRenderOptions::kMaxTextureSamples) {
     throw Error("", "--texture-samples",
-                "must be in 1..16, got " + std::to_string(render.texture_samples));
+                fmt::format("must be in 1..{}, got {}", ViewRenderOptions::kMaxTextureSamples,
+                            render.texture_samples));
   }
   error.Check();
   render.Check();
