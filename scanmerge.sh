@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Entry point for a fresh Debian 12 machine: set up, build, then run the demo or the tests.
-#   ./scanmerge.sh demo [WORKSPACE]   set up, build, run the main job on the built-in synthetic scene
+#   ./scanmerge.sh demo [WORKSPACE] [OPTION...]   set up, build, run the main job on the built-in
+#                                     synthetic scene (options as `scanmerge demo --help`, e.g. --tc 0.25)
 #   ./scanmerge.sh test [--slow]      set up, build, run the test suite through CTest (--slow adds the slower set)
 #   ./scanmerge.sh test --sanitize    the default suite built with ASan + UBSan at -O1 (in build-san/)
 #   ./scanmerge.sh build              set up and build only (build/ in Release)
@@ -58,8 +59,28 @@ case "$cmd" in
     ctest --test-dir "$build_dir" --output-on-failure -j "$jobs" "${labels[@]}"
     ;;
   demo)
+    # The workspace comes first or as --workspace; by default ws/demo. Anything else goes to
+    # `scanmerge demo` as it is, so that an option is never taken for a folder's name.
+    workspace="$root/ws/demo"
+    if [[ $# -gt 0 && "$1" != -* ]]; then
+      workspace="$1"
+      shift
+    fi
+    demo_args=()
+    while [[ $# -gt 0 ]]; do
+      if [[ "$1" == --workspace && $# -gt 1 ]]; then
+        workspace="$2"
+        shift 2
+      elif [[ "$1" == --workspace=* ]]; then
+        workspace="${1#--workspace=}"
+        shift
+      else
+        demo_args+=("$1")
+        shift
+      fi
+    done
     build
-    "$build_dir/app/scanmerge" demo --workspace "${1:-$root/ws/demo}"
+    "$build_dir/app/scanmerge" demo --workspace "$workspace" "${demo_args[@]}"
     ;;
   *)
     sed -n '2,8p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'
