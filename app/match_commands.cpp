@@ -119,6 +119,14 @@ void RegisterMatchCommands(CLI::App& app, CommandRegistry* registry) {
       ->add_option("--max-prior-distance", register_args->options.max_prior_distance,
                    "metres from the scan's prior beyond which it is left out (0: no check)")
       ->capture_default_str();
+  register_command
+      ->add_option("--max-position-stddev", register_args->options.max_position_stddev,
+                   "metres: a scan its inliers place no better is left out (0: no check)")
+      ->capture_default_str();
+  register_command
+      ->add_option("--max-rotation-stddev", register_args->options.max_rotation_stddev_deg,
+                   "degrees: a scan its inliers turn no better is left out (0: no check)")
+      ->capture_default_str();
   register_command->add_flag("--rigid", register_args->rigid,
                              "fix the scale at 1 (the SfM is metric, e.g. GPS-scaled)");
   register_command->add_flag(

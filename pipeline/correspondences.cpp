@@ -307,6 +307,10 @@ void WriteCoarseRegistration(const std::filesystem::path& path, const CoarseRegi
                             {"scale_prior", refined.scale_prior},
                             {"scale_prior_sigma", refined.scale_prior_sigma}};
     if (refined.scale_stddev) root["reprojection"]["scale_stddev"] = *refined.scale_stddev;
+    if (refined.position_stddev) root["reprojection"]["position_stddev"] = *refined.position_stddev;
+    if (refined.rotation_stddev_deg) {
+      root["reprojection"]["rotation_stddev_deg"] = *refined.rotation_stddev_deg;
+    }
   }
   WriteJsonFile(path, root);
 }
@@ -351,6 +355,12 @@ CoarseRegistration ReadCoarseRegistration(const std::filesystem::path& path) {
     refined.scale_prior = r.Number(v, "scale_prior", where, 0.0);
     refined.scale_prior_sigma = r.Number(v, "scale_prior_sigma", where, 0.0);
     if (v.contains("scale_stddev")) refined.scale_stddev = r.Number(v, "scale_stddev", where, 0.0);
+    if (v.contains("position_stddev")) {
+      refined.position_stddev = r.Number(v, "position_stddev", where, 0.0);
+    }
+    if (v.contains("rotation_stddev_deg")) {
+      refined.rotation_stddev_deg = r.Number(v, "rotation_stddev_deg", where, 0.0);
+    }
     out.reprojection = std::move(refined);
   }
   return out;

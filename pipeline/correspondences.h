@@ -96,6 +96,11 @@ struct ReprojectionRegistration {
   std::optional<double> scale_stddev;
   double scale_prior = 1.0;  // the prior it was refined under: log(s / prior) / sigma
   double scale_prior_sigma = 0.0;
+  // How well the images and the scale prior fix the pose: the largest standard deviation of the
+  // scan origin's position (metres) and of the rotation (degrees), from the residuals' own noise;
+  // absent when a direction is not fixed at all.
+  std::optional<double> position_stddev;
+  std::optional<double> rotation_stddev_deg;
 };
 
 // The coarse registration of one scan. A left-out scan has a reason, and its transform and

@@ -4,6 +4,7 @@
 #include <cctype>
 #include <cmath>
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <sstream>
 #include <stdexcept>
@@ -98,6 +99,27 @@ void CheckAgainstPrior(const std::optional<geom::Rigid3>& sfm_from_scan_prior,
   }
 }
 
+// A scan its inliers place no better than the options allow is left out: a few matches from its
+// own station, all nearly on rays through the scan origin, fit any position along them (the small
+// world's dark hall: 15 inliers within 1.6 px, +- 0.11 m and 0.72 deg, 0.17 m and 1.0 deg off).
+// Merged, such a scan puts its points where the images cannot check them.
+void CheckPrecision(const RegisterStageOptions& options, CoarseRegistration* coarse) {
+  if (coarse->status != CoarseStatus::kRegistered || !coarse->reprojection) return;
+  const ReprojectionRegistration& refined = *coarse->reprojection;
+  const double inf = std::numeric_limits<double>::infinity();
+  const double position = refined.position_stddev.value_or(inf);
+  const double rotation = refined.rotation_stddev_deg.value_or(inf);
+  if ((options.max_position_stddev > 0.0 && !(position <= options.max_position_stddev)) ||
+      (options.max_rotation_stddev_deg > 0.0 && !(rotation <= options.max_rotation_stddev_deg))) {
+    coarse->status = CoarseStatus::kLeftOut;
+    coarse->reason = fmt::format(
+        "its {} inliers fix its position to +- {:.3f} m and its rotation to +- {:.2f} deg (at "
+        "most {} m and {} deg)",
+        refined.inliers, position, rotation, options.max_position_stddev,
+        options.max_rotation_stddev_deg);
+  }
+}
+
 }  // namespace
 
 optimize::Sim3RansacOptions RegisterStageOptions::DefaultRansacOptions() {
@@ -119,6 +141,9 @@ void RegisterStageOptions::Check() const {
   }
   if (!std::isfinite(max_prior_angle_deg) || !std::isfinite(max_prior_distance)) {
     throw std::invalid_argument("RegisterStageOptions: prior limits must be finite");
+  }
+  if (!std::isfinite(max_position_stddev) || !std::isfinite(max_rotation_stddev_deg)) {
+    throw std::invalid_argument("RegisterStageOptions: precision limits must be finite");
   }
   if (!(figure_opacity >= 0.0 && figure_opacity <= 1.0)) {
     throw std::invalid_argument("RegisterStageOptions: figure_opacity must be in [0, 1]");
@@ -147,6 +172,8 @@ nlohmann::json RegisterStageOptions::ToJson() const {
           {"use_aerial", use_aerial},
           {"max_prior_angle_deg", max_prior_angle_deg},
           {"max_prior_distance", max_prior_distance},
+          {"max_position_stddev", max_position_stddev},
+          {"max_rotation_stddev_deg", max_rotation_stddev_deg},
           {"figures_per_scan", figures_per_scan},
           {"figure_opacity", figure_opacity},
           {"refine_by_reprojection", refine_by_reprojection},
@@ -276,12 +303,19 @@ CoarseRegistration RefineScanRegistration(const ScanMatches& matches,
   refined.rms_px = best->residual_rms_px;
   refined.median_px = best->residual_median_px;
   if (std::isfinite(best->scale_stddev)) refined.scale_stddev = best->scale_stddev;
+  // The solver's translation is the scan origin in SfM units; reported in metres.
+  const double position_stddev = best->translation_stddev / best->sfm_from_scan.scale;
+  if (std::isfinite(position_stddev)) refined.position_stddev = position_stddev;
+  if (std::isfinite(best->rotation_stddev_deg)) {
+    refined.rotation_stddev_deg = best->rotation_stddev_deg;
+  }
   refined.scale_prior = scale_prior;
   refined.scale_prior_sigma = scale_prior_sigma;
   coarse.reason.clear();
   if (best->success()) {
     coarse.status = CoarseStatus::kRegistered;
     CheckAgainstPrior(sfm_from_scan_prior, options, refined.inliers, &coarse);
+    CheckPrecision(options, &coarse);
   } else {
     coarse.status = CoarseStatus::kLeftOut;
     coarse.reason = fmt::format(

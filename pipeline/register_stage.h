@@ -11,7 +11,8 @@
 // The scale is refined in two passes: first under the GPS prior (the SfM is GPS-scaled), then
 // under the scale that the scans whose images fix their own scale share (coarse/summary.json's
 // shared_scale), because images from one station leave a scan's scale, and with it its distance,
-// to the prior. A scan with too few inliers, or far from its prior, is left out with the reason.
+// to the prior. A scan with too few inliers, far from its prior, or placed by its inliers no
+// better than max_position_stddev and max_rotation_stddev_deg, is left out with the reason.
 //
 // Output: coarse/<scan>.json and coarse/summary.json (pipeline/correspondences.h), and under
 // coarse/figures/ each registered scan's points projected into the captured image with the most
@@ -43,6 +44,11 @@ struct RegisterStageOptions {
   // degrees, the scan origin's offset in SfM units; <= 0 turns the check off.
   double max_prior_angle_deg = 30.0;
   double max_prior_distance = 3.0;
+  // A refined registration whose inliers fix the scan origin's position (metres) or its rotation
+  // (degrees) no better than this, one standard deviation along the worst direction, is left out;
+  // <= 0 turns a check off. A scan needs centimetres to add to a merge whose pairs agree to 4 cm.
+  double max_position_stddev = 0.05;
+  double max_rotation_stddev_deg = 0.5;
   int figures_per_scan = 1;
   double figure_opacity = 0.6;
   // The refinement by reprojection (see above); false: the paper's RANSAC + Umeyama alone. Its

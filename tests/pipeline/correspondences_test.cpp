@@ -165,7 +165,7 @@ TEST(Correspondences, CoarseRoundTrip) {
       RansacRegistration{"success", geom::Sim3(1.1, c.sfm_from_scan.rotation, {1, 2, 4}), 4,
                          ResidualStats{0.05, 0.04, 0.09}};
   refined.reprojection =
-      ReprojectionRegistration{"prior", "success", 5, 1.5, 1.2, 0.002, 0.98, 0.005};
+      ReprojectionRegistration{"prior", "success", 5, 1.5, 1.2, 0.002, 0.98, 0.005, 0.012, 0.3};
   WriteCoarseRegistration(dir.File("r.json"), refined);
   const CoarseRegistration rr = ReadCoarseRegistration(dir.File("r.json"));
   ASSERT_TRUE(rr.ransac);
@@ -179,9 +179,16 @@ TEST(Correspondences, CoarseRoundTrip) {
   EXPECT_EQ(rr.reprojection->rms_px, 1.5);
   EXPECT_EQ(rr.reprojection->scale_stddev, 0.002);
   EXPECT_EQ(rr.reprojection->scale_prior_sigma, 0.005);
-  refined.reprojection->scale_stddev.reset();  // images that do not fix the scale: key absent
+  EXPECT_EQ(rr.reprojection->position_stddev, 0.012);
+  EXPECT_EQ(rr.reprojection->rotation_stddev_deg, 0.3);
+  refined.reprojection->scale_stddev.reset();     // images that do not fix the scale: key absent
+  refined.reprojection->position_stddev.reset();  // nor the pose
+  refined.reprojection->rotation_stddev_deg.reset();
   WriteCoarseRegistration(dir.File("r.json"), refined);
-  EXPECT_FALSE(ReadCoarseRegistration(dir.File("r.json")).reprojection->scale_stddev);
+  const CoarseRegistration unfixed = ReadCoarseRegistration(dir.File("r.json"));
+  EXPECT_FALSE(unfixed.reprojection->scale_stddev);
+  EXPECT_FALSE(unfixed.reprojection->position_stddev);
+  EXPECT_FALSE(unfixed.reprojection->rotation_stddev_deg);
 
   CoarseRegistration left = c;
   left.status = CoarseStatus::kLeftOut;

@@ -342,6 +342,50 @@ TEST(RefineScanRegistration, StartsFromThePriorWhereRansacFindsNothing) {
   EXPECT_FALSE(alone.reprojection);
 }
 
+TEST(RefineScanRegistration, AScanItsInliersCannotPlaceIsLeftOut) {
+  // One image of one station, 12 pixels matched to 3 px (as a cube face's pixel spans 3 of a
+  // ground image's): rays through one point fix the rotation but leave the scan free to slide.
+  RefineScene scene = MakeRefineScene("scan_a", kSfmFromScan, {{0, 0, 0}}, 0.0, 0, 9);
+  scene.matches.correspondences.resize(12);
+  for (size_t i = 0; i < scene.matches.correspondences.size(); ++i) {
+    scene.matches.correspondences[i].xy_captured +=
+        Eigen::Vector2d(i % 2 ? 3.0 : -3.0, (i / 2) % 2 ? 3.0 : -3.0);
+  }
+  RegisterStageOptions options;
+  const CoarseRegistration ransac = RegisterScan(scene.matches, options);
+  const geom::Rigid3 prior(kSfmFromScan.rotation, kSfmFromScan.translation);
+  const CoarseRegistration refined =
+      RefineScanRegistration(scene.matches, scene.model, ransac, prior, 1.0, 0.05, options);
+  EXPECT_EQ(refined.status, CoarseStatus::kLeftOut);
+  EXPECT_NE(refined.reason.find("12 inliers fix its position to +- "), std::string::npos)
+      << refined.reason;
+  ASSERT_TRUE(refined.reprojection && refined.reprojection->position_stddev);
+  EXPECT_GT(*refined.reprojection->position_stddev, options.max_position_stddev);
+
+  // Without the checks it is registered, with the same estimate and the same deviations.
+  options.max_position_stddev = 0.0;
+  options.max_rotation_stddev_deg = 0.0;
+  const CoarseRegistration unchecked =
+      RefineScanRegistration(scene.matches, scene.model, ransac, prior, 1.0, 0.05, options);
+  EXPECT_EQ(unchecked.status, CoarseStatus::kRegistered) << unchecked.reason;
+  EXPECT_EQ(unchecked.reprojection->position_stddev, refined.reprojection->position_stddev);
+
+  // The four stations of the ring place the scan to millimetres; both deviations are written.
+  const RefineScene ring = MakeRefineScene("scan_a", kSfmFromScan, kRing, 0.0, 0, 9);
+  RegisterStageOptions defaults;
+  const CoarseRegistration placed = RefineScanRegistration(
+      ring.matches, ring.model, RegisterScan(ring.matches, defaults), prior, 1.0, 0.05, defaults);
+  ASSERT_EQ(placed.status, CoarseStatus::kRegistered) << placed.reason;
+  ASSERT_TRUE(placed.reprojection->position_stddev && placed.reprojection->rotation_stddev_deg);
+  EXPECT_LT(*placed.reprojection->position_stddev, 0.005);
+  EXPECT_LT(*placed.reprojection->rotation_stddev_deg, 0.05);
+  testing::ScopedTempDir dir;
+  WriteCoarseRegistration(dir.path() / "scan_a.json", placed);
+  const CoarseRegistration read = ReadCoarseRegistration(dir.path() / "scan_a.json");
+  EXPECT_EQ(read.reprojection->position_stddev, placed.reprojection->position_stddev);
+  EXPECT_EQ(read.reprojection->rotation_stddev_deg, placed.reprojection->rotation_stddev_deg);
+}
+
 TEST(RegisterScans, ScansOfOneStationTakeTheSharedScale) {
   // scan_a is seen from four stations (its scale is observable), scan_b from one centre (not):
   // the second pass gives scan_b the scale that scan_a measured instead of the GPS prior's 1.
