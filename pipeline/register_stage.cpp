@@ -109,14 +109,21 @@ void CheckPrecision(const RegisterStageOptions& options, CoarseRegistration* coa
   const double inf = std::numeric_limits<double>::infinity();
   const double position = refined.position_stddev.value_or(inf);
   const double rotation = refined.rotation_stddev_deg.value_or(inf);
-  if ((options.max_position_stddev > 0.0 && !(position <= options.max_position_stddev)) ||
-      (options.max_rotation_stddev_deg > 0.0 && !(rotation <= options.max_rotation_stddev_deg))) {
+  const bool check_position = options.max_position_stddev > 0.0;
+  const bool check_rotation = options.max_rotation_stddev_deg > 0.0;
+  if ((check_position && !(position <= options.max_position_stddev)) ||
+      (check_rotation && !(rotation <= options.max_rotation_stddev_deg))) {
+    std::string limits;
+    if (check_position) limits = fmt::format("{} m", options.max_position_stddev);
+    if (check_rotation) {
+      limits +=
+          fmt::format("{}{} deg", limits.empty() ? "" : " and ", options.max_rotation_stddev_deg);
+    }
     coarse->status = CoarseStatus::kLeftOut;
     coarse->reason = fmt::format(
         "its {} inliers fix its position to +- {:.3f} m and its rotation to +- {:.2f} deg (at "
-        "most {} m and {} deg)",
-        refined.inliers, position, rotation, options.max_position_stddev,
-        options.max_rotation_stddev_deg);
+        "most {})",
+        refined.inliers, position, rotation, limits);
   }
 }
 

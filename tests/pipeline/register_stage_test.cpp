@@ -362,6 +362,21 @@ TEST(RefineScanRegistration, AScanItsInliersCannotPlaceIsLeftOut) {
   ASSERT_TRUE(refined.reprojection && refined.reprojection->position_stddev);
   EXPECT_GT(*refined.reprojection->position_stddev, options.max_position_stddev);
 
+  EXPECT_NE(refined.reason.find("(at most 0.05 m and 0.5 deg)"), std::string::npos);
+  // Each check alone: its rotation (0.55 deg) passes 0.6; its position fails 0.05 m, and the
+  // reason names only the limit in force.
+  options.max_position_stddev = 0.0;
+  options.max_rotation_stddev_deg = 0.6;
+  EXPECT_EQ(
+      RefineScanRegistration(scene.matches, scene.model, ransac, prior, 1.0, 0.05, options).status,
+      CoarseStatus::kRegistered);
+  options.max_position_stddev = 0.05;
+  options.max_rotation_stddev_deg = 0.0;
+  const CoarseRegistration by_position =
+      RefineScanRegistration(scene.matches, scene.model, ransac, prior, 1.0, 0.05, options);
+  EXPECT_EQ(by_position.status, CoarseStatus::kLeftOut);
+  EXPECT_NE(by_position.reason.find("(at most 0.05 m)"), std::string::npos) << by_position.reason;
+
   // Without the checks it is registered, with the same estimate and the same deviations.
   options.max_position_stddev = 0.0;
   options.max_rotation_stddev_deg = 0.0;
