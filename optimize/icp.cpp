@@ -240,12 +240,12 @@ std::vector<geom::Sim3> AlignScansToEachOther(std::span<const std::vector<Eigen:
   }
   for (int round = 0; round < rounds; ++round) {
     for (size_t i = 0; i < points.size(); ++i) {
+      if (reach[i].isEmpty()) continue;  // no points of its own to align
       // The other scans' points within scan i's reach, in its current frame.
       std::vector<Eigen::Vector3f> target, target_normals;
       const geom::Sim3 scan_from_world = world_from_scan[i].Inverse();
       for (size_t j = 0; j < points.size(); ++j) {
         if (j == i) continue;
-        if (reach[i].isEmpty()) continue;
         const geom::Sim3 i_from_j = scan_from_world * world_from_scan[j];
         const Eigen::Matrix3f rotation = i_from_j.rotation.toRotationMatrix().cast<float>();
         // The reach seen from scan j (the box of its corners there, a millimetre wider than
