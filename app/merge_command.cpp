@@ -1,5 +1,6 @@
-// `scanmerge merge --workspace WS [--omega auto|VALUE] [--loss huber:DELTA] [--force]`: the fine
-// merging by generalized bundle adjustment (pipeline/merge_stage.h).
+// `scanmerge merge --workspace WS [--omega auto|VALUE] [--loss huber:DELTA]
+// [--start ransac|refined] [--force]`: the fine merging by generalized bundle adjustment
+// (pipeline/merge_stage.h).
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -16,6 +17,7 @@ struct MergeArgs {
   std::string workspace;
   std::string omega = "auto";
   std::string loss;
+  std::string start = "ransac";
   bool force = false;
 };
 
@@ -40,10 +42,16 @@ void RegisterMergeCommand(CLI::App& app, CommandRegistry* registry) {
                    "balance of space against reprojection terms: auto (Eq. cost) or a value")
       ->capture_default_str();
   command->add_option("--loss", args->loss, "robust loss, huber:DELTA (sigma units; default 2)");
+  command
+      ->add_option("--start", args->start,
+                   "each scan's start: ransac (the paper's coarse registration) or refined (the "
+                   "register stage's pose)")
+      ->capture_default_str();
   command->add_flag("--force", args->force, "run even when merged/ is up to date");
   registry->Add(command, [args] {
     pipeline::MergeOptions options;
     options.solver.show_progress = true;
+    options.start = pipeline::ParseMergeStart(args->start, "--start");
     if (args->omega != "auto") {
       options.solver.omega = ParseNonNegative(args->omega, "--omega", "auto or a number >= 0");
     }

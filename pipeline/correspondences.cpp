@@ -4,6 +4,7 @@
 #include <set>
 
 #include "geom/error.h"
+#include "optimize/ransac.h"
 #include "pipeline/json_io.h"
 
 namespace scanmerge::pipeline {
@@ -194,6 +195,13 @@ const char* SfmPointSourceName(SfmPointSource source) {
 
 const char* CoarseStatusName(CoarseStatus status) {
   return status == CoarseStatus::kRegistered ? "registered" : "left_out";
+}
+
+const geom::Sim3* RansacModel(const CoarseRegistration& coarse) {
+  const bool success =
+      coarse.ransac &&
+      coarse.ransac->status == optimize::ToString(optimize::Sim3RansacStatus::kSuccess);
+  return success ? &coarse.ransac->sfm_from_scan : nullptr;
 }
 
 void WriteScanMatches(const std::filesystem::path& path, const ScanMatches& matches) {

@@ -120,6 +120,10 @@ struct CoarseRegistration {
   std::optional<ReprojectionRegistration> reprojection;
 };
 
+// The paper's RANSAC + Umeyama model of a scan, when its RANSAC succeeded; null otherwise (no
+// "ransac" block, or a failed one).
+const geom::Sim3* RansacModel(const CoarseRegistration& coarse);
+
 // coarse/<scan>.json.
 void WriteCoarseRegistration(const std::filesystem::path& path, const CoarseRegistration& coarse);
 // Checks every key; inlier indices must lie in [0, correspondences) and appear once.

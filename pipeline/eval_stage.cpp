@@ -11,6 +11,7 @@
 #include <unordered_set>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include "geom/atomic_file.h"
 #include "geom/colmap_io.h"
@@ -743,8 +744,17 @@ ScanPoses ReadMergedScans(const Workspace& workspace) {
   return poses;
 }
 
-// coarse/<scan>.json of every registered scan, in name order.
-ScanPoses ReadCoarseScans(const Workspace& workspace) {
+// Which pose of coarse/<scan>.json a method takes.
+enum class CoarsePose {
+  kRegistered,  // sfm_from_scan: what the register stage settled on (refined by reprojection)
+  kRansac,      // the paper's coarse registration, RANSAC + Umeyama alone (its "ransac" block)
+};
+
+// coarse/<scan>.json of every registered scan, in name order. For kRansac, a scan whose file has no
+// successful RANSAC model (registered from its prior, or written without one) takes its registered
+// pose and is named in `fallbacks`.
+ScanPoses ReadCoarseScans(const Workspace& workspace, CoarsePose which,
+                          std::vector<std::string>* fallbacks = nullptr) {
   const fs::path folder = workspace.coarse();
   if (!fs::is_directory(folder)) throw Error(folder.string(), "", "no coarse folder");
   std::vector<fs::path> files;
@@ -757,9 +767,14 @@ ScanPoses ReadCoarseScans(const Workspace& workspace) {
   ScanPoses poses;
   for (const fs::path& path : files) {
     const CoarseRegistration coarse = ReadCoarseRegistration(path);
-    if (coarse.status == CoarseStatus::kRegistered) {
-      poses.emplace_back(coarse.scan, coarse.sfm_from_scan);
+    if (coarse.status != CoarseStatus::kRegistered) continue;
+    const geom::Sim3* ransac = RansacModel(coarse);
+    if (which == CoarsePose::kRansac && ransac != nullptr) {
+      poses.emplace_back(coarse.scan, *ransac);
+      continue;
     }
+    if (which == CoarsePose::kRansac && fallbacks != nullptr) fallbacks->push_back(coarse.scan);
+    poses.emplace_back(coarse.scan, coarse.sfm_from_scan);
   }
   if (poses.empty()) throw Error(folder.string(), "", "no registered scan");
   return poses;
@@ -1082,10 +1097,12 @@ std::string MarkdownTables(const json& report) {
   const json& merging = report["merging"];
   // Table comparison.
   md += "### Merging accuracy (Table comparison: RMS of the reference pairs)\n\n";
-  const std::pair<const char*, const char*> columns[] = {{"coarse", "Baseline: Coarse"},
-                                                         {"similarity_icp", "Knapitsch et al."},
-                                                         {"point_to_plane_icp", "Schöps et al."},
-                                                         {"fine", "Ours: Fine"}};
+  const std::pair<const char*, const char*> columns[] = {
+      {"coarse", "Baseline: Coarse"},
+      {"coarse_refined", "Coarse + reprojection"},
+      {"similarity_icp", "Knapitsch et al."},
+      {"point_to_plane_icp", "Schöps et al."},
+      {"fine", "Ours: Fine"}};
   md += "| Method |";
   std::string rule = "|---|";
   for (const auto& [key, label] : columns) {
@@ -1119,8 +1136,25 @@ std::string MarkdownTables(const json& report) {
         report["reference_radius"].get<double>() * 100.0, f["num_unseen"].get<int>(),
         f["num_missing"].get<int>());
   }
+  md +=
+      "\nBaseline: Coarse is the paper's coarse registration, RANSAC + Umeyama on the 3D-3D pairs";
+  if (!report["coarse_fallbacks"].empty()) {
+    md += fmt::format(" ({}: no RANSAC model, the registered pose)",
+                      fmt::join(report["coarse_fallbacks"].get<std::vector<std::string>>(), ", "));
+  }
+  md += fmt::format(
+      "; Coarse + reprojection is the register stage's result, each scan refined on its laser "
+      "points' reprojection into the captured images with the cameras held. Knapitsch et al., "
+      "Schöps et al. and the ω sweep start each scan from the {} (merge --start {}).\n",
+      report.value("merge_start", "") == "refined" ? "latter" : "former",
+      report.value("merge_start", ""));
   if (report.contains("fine_over_coarse")) {
-    md += fmt::format("\nFine / coarse: {:.3f}.\n", report["fine_over_coarse"].get<double>());
+    md += fmt::format("\nFine / coarse: {:.3f}", report["fine_over_coarse"].get<double>());
+    if (report.contains("fine_over_coarse_refined")) {
+      md += fmt::format("; fine / (coarse + reprojection): {:.3f}",
+                        report["fine_over_coarse_refined"].get<double>());
+    }
+    md += ".\n";
   }
   if (report.contains("fine_over_coarse_near_scan")) {
     md += fmt::format(
@@ -1137,8 +1171,13 @@ std::string MarkdownTables(const json& report) {
                          Mm(n["p90"].get<double>()), n["num_points"].get<int>());
     }
     md += "\n" + sep + "\n" + row + "\n";
-    md += fmt::format("\nFine / coarse, near scans: {:.3f}.\n",
+    md += fmt::format("\nFine / coarse, near scans: {:.3f}",
                       report["fine_over_coarse_near_scan"].get<double>());
+    if (report.contains("fine_over_coarse_refined_near_scan")) {
+      md += fmt::format("; fine / (coarse + reprojection): {:.3f}",
+                        report["fine_over_coarse_refined_near_scan"].get<double>());
+    }
+    md += ".\n";
   }
   // Table omega.
   if (report.contains("omega_sweep")) {
@@ -1259,10 +1298,19 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
     const geom::Reconstruction fine_model =
         geom::ReadColmapModel((workspace.merged() / "sparse").string());
     const ScanPoses fine_scans = ReadMergedScans(workspace);
-    const ScanPoses coarse_scans = ReadCoarseScans(workspace);
+    const ScanPoses coarse_scans = ReadCoarseScans(workspace, CoarsePose::kRegistered);
+    std::vector<std::string> ransac_fallbacks;
+    const ScanPoses ransac_scans =
+        ReadCoarseScans(workspace, CoarsePose::kRansac, &ransac_fallbacks);
 
     json report = {{"format", "scanmerge-eval-1"}};
-    std::vector<Method> methods = {{"coarse", "Baseline: Coarse", &sparse, coarse_scans}};
+    report["coarse_fallbacks"] = ransac_fallbacks;
+    report["merge_start"] = ToString(options.merge.start);
+    // The paper's baseline is its coarse registration, RANSAC + Umeyama; the register stage's
+    // refinement by reprojection (cameras held) is a step towards the fine merge, measured apart.
+    std::vector<Method> methods = {
+        {"coarse", "Baseline: Coarse", &sparse, ransac_scans},
+        {"coarse_refined", "Coarse + reprojection", &sparse, coarse_scans}};
     // The baselines and the omega sweep are independent solves of the same inputs: one per
     // thread (each Ceres solve single-threaded, so the results do not depend on the count).
     std::optional<MergeInputs> inputs;
@@ -1324,14 +1372,16 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
     report["reference_radius"] = reference_radius;
     report["near_scan_radius"] = options.near_scan_radius;
     report["merging"] = merging;
-    if (merging["coarse"]["rms"].get<double>() > 0.0) {
-      report["fine_over_coarse"] =
-          merging["fine"]["rms"].get<double>() / merging["coarse"]["rms"].get<double>();
-    }
-    if (merging["coarse"].contains("near_scan") &&
-        merging["coarse"]["near_scan"]["median"].get<double>() > 0.0) {
-      report["fine_over_coarse_near_scan"] = merging["fine"]["near_scan"]["median"].get<double>() /
-                                             merging["coarse"]["near_scan"]["median"].get<double>();
+    for (const char* coarse : {"coarse", "coarse_refined"}) {
+      const json& c = merging[coarse];
+      const std::string key = std::string("fine_over_") + coarse;
+      if (c["rms"].get<double>() > 0.0) {
+        report[key] = merging["fine"]["rms"].get<double>() / c["rms"].get<double>();
+      }
+      if (c.contains("near_scan") && c["near_scan"]["median"].get<double>() > 0.0) {
+        report[key + "_near_scan"] = merging["fine"]["near_scan"]["median"].get<double>() /
+                                     c["near_scan"]["median"].get<double>();
+      }
     }
 
     if (options.omega_sweep) {

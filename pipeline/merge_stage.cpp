@@ -24,8 +24,9 @@ std::string CorrespondenceKey(size_t index, const char* member) {
 
 // The inlier correspondences of one registered scan, as solver terms for scan `scan_index`.
 // A track point counts as the laser point's SfM side only within max_track_distance of it under
-// the coarse pose (MergeOptions; 0: never).
+// the start pose `sfm_from_scan` (MergeOptions; 0: never).
 std::vector<optimize::SpaceCorrespondence> InlierTerms(const MergeInputs::Scan& scan,
+                                                       const geom::Sim3& sfm_from_scan,
                                                        int scan_index,
                                                        const geom::Reconstruction& model,
                                                        double max_track_distance) {
@@ -39,8 +40,8 @@ std::vector<optimize::SpaceCorrespondence> InlierTerms(const MergeInputs::Scan& 
       term.point3D_id = geom::kInvalidPoint3DId;
       if (c.source == SfmPointSource::kTrack && max_track_distance > 0.0) {
         const geom::Point3D* point = model.points3D.Find(static_cast<uint64_t>(c.point3D_id));
-        if (point != nullptr && (scan.coarse.sfm_from_scan * c.point_in_scan - point->xyz).norm() <=
-                                    max_track_distance) {
+        if (point != nullptr &&
+            (sfm_from_scan * c.point_in_scan - point->xyz).norm() <= max_track_distance) {
           term.point3D_id = point->point3D_id;
         }
       }
@@ -73,11 +74,14 @@ double LaserReprojectionRms(const std::vector<optimize::SpaceCorrespondence>& te
   return n == 0 ? 0.0 : std::sqrt(sum / n);
 }
 
-// The registered scans with at least one inlier, their terms, and the left-out ones.
+// The registered scans with at least one inlier, their start poses (MergeOptions::start) and terms,
+// and the left-out ones.
 struct Registered {
   std::vector<const MergeInputs::Scan*> scans;
+  std::vector<geom::Sim3> start;
   std::vector<std::vector<optimize::SpaceCorrespondence>> terms;  // per scan, scan index = position
   std::vector<LeftOutScan> left_out;
+  std::vector<std::string> started_refined;
 };
 
 Registered SelectRegistered(const MergeInputs& inputs, const MergeOptions& options) {
@@ -87,13 +91,20 @@ Registered SelectRegistered(const MergeInputs& inputs, const MergeOptions& optio
       r.left_out.push_back({scan.name, scan.coarse.reason});
       continue;
     }
+    const geom::Sim3* ransac =
+        options.start == MergeStart::kRansac ? RansacModel(scan.coarse) : nullptr;
+    const geom::Sim3& start = ransac != nullptr ? *ransac : scan.coarse.sfm_from_scan;
     std::vector<optimize::SpaceCorrespondence> terms = InlierTerms(
-        scan, static_cast<int>(r.scans.size()), inputs.model, options.max_track_distance);
+        scan, start, static_cast<int>(r.scans.size()), inputs.model, options.max_track_distance);
     if (terms.empty()) {
       r.left_out.push_back({scan.name, "registered without inlier correspondences"});
       continue;
     }
+    if (options.start == MergeStart::kRansac && ransac == nullptr) {
+      r.started_refined.push_back(scan.name);
+    }
     r.scans.push_back(&scan);
+    r.start.push_back(start);
     r.terms.push_back(std::move(terms));
   }
   if (r.scans.empty()) {
@@ -103,12 +114,12 @@ Registered SelectRegistered(const MergeInputs& inputs, const MergeOptions& optio
   return r;
 }
 
-// Inlier-weighted geometric mean of the coarse scales.
+// Inlier-weighted geometric mean of the start poses' scales.
 double MeanScale(const Registered& r) {
   double log_sum = 0.0, weight = 0.0;
   for (size_t i = 0; i < r.scans.size(); ++i) {
     const double n = static_cast<double>(r.terms[i].size());
-    log_sum += n * std::log(r.scans[i]->coarse.sfm_from_scan.scale);
+    log_sum += n * std::log(r.start[i].scale);
     weight += n;
   }
   return std::exp(log_sum / weight);
@@ -138,8 +149,7 @@ std::vector<MergedScan> Scans(const Registered& r, const geom::Reconstruction& b
     for (const optimize::SpaceCorrespondence& term : r.terms[i]) {
       ++(term.kind == optimize::SpaceTermKind::kGround ? s.ground : s.aerial);
     }
-    s.laser_rms_px_before =
-        LaserReprojectionRms(r.terms[i], before, r.scans[i]->coarse.sfm_from_scan);
+    s.laser_rms_px_before = LaserReprojectionRms(r.terms[i], before, r.start[i]);
     s.laser_rms_px_after = LaserReprojectionRms(r.terms[i], after, sfm_from_scan[i]);
     scans.push_back(s);
   }
@@ -214,8 +224,26 @@ void MergeOptions::Check() const {
   }
 }
 
+const char* ToString(MergeStart start) {
+  switch (start) {
+    case MergeStart::kRansac:
+      return "ransac";
+    case MergeStart::kRefined:
+      return "refined";
+  }
+  return "?";
+}
+
+MergeStart ParseMergeStart(const std::string& text, const std::string& flag) {
+  for (MergeStart start : {MergeStart::kRansac, MergeStart::kRefined}) {
+    if (text == ToString(start)) return start;
+  }
+  throw Error("", flag, "expected ransac or refined, got \"" + text + "\"");
+}
+
 nlohmann::json MergeOptions::ToJson() const {
-  return {{"max_track_distance", max_track_distance},
+  return {{"start", ToString(start)},
+          {"max_track_distance", max_track_distance},
           {"omega", solver.omega},
           {"cost_ratio", solver.cost_ratio},
           {"huber_delta", solver.huber_delta},
@@ -335,14 +363,15 @@ MergeResult ComputeMerge(const MergeInputs& inputs, const MergeOptions& options)
   const Registered registered = SelectRegistered(inputs, options);
   MergeResult result;
   result.left_out = registered.left_out;
+  result.started_refined = registered.started_refined;
   result.reconstruction = inputs.model;
   std::vector<geom::Sim3> sfm_from_scan;
   const double scale = options.solver.refine_scans ? MeanScale(registered) : 0.0;
   for (size_t i = 0; i < registered.scans.size(); ++i) {
-    const geom::Sim3& coarse = registered.scans[i]->coarse.sfm_from_scan;
+    const geom::Sim3& start = registered.start[i];
     sfm_from_scan.push_back(options.solver.refine_scans
-                                ? RescaledAboutInliers(registered.terms[i], coarse, scale)
-                                : coarse);
+                                ? RescaledAboutInliers(registered.terms[i], start, scale)
+                                : start);
   }
   result.summary = Solve(options.solver, Flatten(registered), &result.reconstruction,
                          &sfm_from_scan, inputs.workspace);
@@ -373,11 +402,9 @@ MergeResult ComputeBaseline(const MergeInputs& inputs, MergeBaseline baseline,
   const Registered registered = SelectRegistered(inputs, options);
   MergeResult result;
   result.left_out = registered.left_out;
+  result.started_refined = registered.started_refined;
   result.reconstruction = inputs.model;
-  std::vector<geom::Sim3> sfm_from_scan;
-  for (const MergeInputs::Scan* scan : registered.scans) {
-    sfm_from_scan.push_back(scan->coarse.sfm_from_scan);
-  }
+  std::vector<geom::Sim3> sfm_from_scan = registered.start;
   if (baseline == MergeBaseline::kSimilarityIcp) {
     const std::vector<Eigen::Vector3d> sfm_points = ModelPoints(inputs.model);
     for (size_t i = 0; i < registered.scans.size(); ++i) {
@@ -472,6 +499,7 @@ nlohmann::json MergeReportToJson(const MergeResult& result, const MergeOptions& 
             {"skipped_observations", s.num_skipped_observations}}},
           {"scale", result.scale},
           {"scans", scans},
+          {"started_refined", result.started_refined},
           {"left_out", left_out}};
 }
 

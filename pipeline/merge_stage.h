@@ -5,15 +5,18 @@
 // It writes merged/ (docs/workspace.md): the refined model (binary and text), scans.json with each
 // scan's sfm_from_scan and the SfM's metric scale, and report.json with the solver's summary.
 //
-// The baselines of the paper's Table comparison are computed from the same inputs: the coarse
-// registration alone; the SfM points registered to each scan by similarity ICP (Knapitsch et al.);
-// from the coarse poses, the scans aligned to one another by point-to-plane ICP, then the cameras
-// and points refined with the scans held (Schöps et al.; their camera step is a dense photometric
-// alignment, this one the merge's own bundle adjustment with the scans and their scales fixed).
+// The baselines of the paper's Table comparison are computed from the same inputs and start: the
+// coarse registration alone; the SfM points registered to each scan by similarity ICP (Knapitsch et
+// al.); from the coarse poses, the scans aligned to one another by point-to-plane ICP, then the
+// cameras and points refined with the scans held (Schöps et al.; their camera step is a dense
+// photometric alignment, this one the merge's own bundle adjustment with the scans and their scales
+// fixed).
 //
-// The shared scale starts at the inlier-weighted geometric mean of the coarse scales, and each
-// scan's rotation and translation at the rigid least-squares fit of its inliers under that scale,
-// so that no scan starts off by its scale difference times its extent.
+// Each scan starts from its coarse registration (MergeOptions::start: the paper's RANSAC + Umeyama
+// model by default, or the register stage's refined pose). The shared scale starts at the
+// inlier-weighted geometric mean of those scales, and each scan is rescaled to it about the
+// centroid of its inlier laser points, so that no scan starts off by its scale difference times its
+// extent.
 #pragma once
 
 #include <string>
@@ -31,7 +34,22 @@
 
 namespace scanmerge::pipeline {
 
+// Where each scan's pose starts. The paper's fine merge starts from its coarse registration,
+// RANSAC + Umeyama, and Eq. cost sets omega so that the space terms cost what the reprojection
+// terms cost there. The register stage's refinement by reprojection already fits the ties to
+// their noise floor, so that from it Eq. cost gives a far larger omega (13.1 against 0.67 on the
+// small world), which the omega sweep ranks third there; from either start the merge reaches the
+// same optimum (reference pairs 38.9 and 38.7 mm; seed 2 72.7 both).
+enum class MergeStart {
+  kRansac,   // coarse/<scan>.json's RANSAC model; the refined pose for a scan without one
+  kRefined,  // coarse/<scan>.json's sfm_from_scan, as the register stage settled on it
+};
+const char* ToString(MergeStart start);
+// "ransac" or "refined"; throws scanmerge::Error naming `flag` otherwise.
+MergeStart ParseMergeStart(const std::string& text, const std::string& flag);
+
 struct MergeOptions {
+  MergeStart start = MergeStart::kRansac;
   // omega (< 0: by Eq. cost), the cost ratio, Huber's delta, sigmas and the Ceres settings.
   optimize::GeneralizedBaOptions solver;
   // The ICP baselines; distances in metres in the scan frame.
@@ -70,8 +88,9 @@ struct MergedScan {
   int ground = 0;            // inlier correspondences used, by kind
   int aerial = 0;
   // RMS over the correspondences of the laser point's reprojection error in its captured image,
-  // pixels, under the coarse cameras and pose and under the merged ones (equal for the coarse
-  // baseline): how well the scan and the cameras agree, whatever the SfM side of a match.
+  // pixels, under the input cameras and the start pose (MergeOptions::start) and under the merged
+  // ones (equal for the coarse baseline): how well the scan and the cameras agree, whatever the SfM
+  // side of a match.
   double laser_rms_px_before = 0.0;
   double laser_rms_px_after = 0.0;
 };
@@ -85,6 +104,9 @@ struct MergeResult {
   geom::Reconstruction reconstruction;  // refined (the SfM's own frame)
   std::vector<MergedScan> scans;        // registered scans, in name order
   std::vector<LeftOutScan> left_out;    // with register's reason
+  // Registered scans that started from their refined pose under MergeStart::kRansac (no RANSAC
+  // model), in name order.
+  std::vector<std::string> started_refined;
   // SfM units per metre: the shared s (baselines without one: the inlier-weighted geometric mean
   // of the per-scan scales).
   double scale = 1.0;

@@ -101,7 +101,8 @@ TEST_F(EvalSweepSlow, BaselinesAreMeasuredOnTheSamePairs) {
   const int pairs =
       merging["coarse"]["num_outdoor"].get<int>() + merging["coarse"]["num_indoor"].get<int>();
   ASSERT_GT(pairs, 0);
-  for (const char* method : {"coarse", "fine", "similarity_icp", "point_to_plane_icp"}) {
+  for (const char* method :
+       {"coarse", "coarse_refined", "fine", "similarity_icp", "point_to_plane_icp"}) {
     ASSERT_TRUE(merging.contains(method)) << method;
     const json& m = merging[method];
     EXPECT_EQ(m["num_outdoor"].get<int>() + m["num_indoor"].get<int>(), pairs) << method;
@@ -114,6 +115,9 @@ TEST_F(EvalSweepSlow, BaselinesAreMeasuredOnTheSamePairs) {
   }
   EXPECT_NEAR(report["fine_over_coarse"].get<double>(),
               merging["fine"]["rms"].get<double>() / merging["coarse"]["rms"].get<double>(), 1e-12);
+  EXPECT_NEAR(report["fine_over_coarse_refined"].get<double>(),
+              merging["fine"]["rms"].get<double>() / merging["coarse_refined"]["rms"].get<double>(),
+              1e-12);
 }
 
 }  // namespace

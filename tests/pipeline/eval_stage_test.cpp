@@ -37,7 +37,7 @@ using testing::WriteText;
 //
 // Fine (merged/): both scans exact, reference point 1 lifted 0.4 SfM units = 0.2 m off the plane.
 // Coarse (coarse/): scan A's translation off by 0.6 SfM units = 0.3 m, scan B exact, the model
-// exact.
+// exact; A's RANSAC model 0.6 m off, B without one.
 class EvalStageTest : public ::testing::Test {
  protected:
   static constexpr double kScale = 2.0;
@@ -250,7 +250,13 @@ class EvalStageTest : public ::testing::Test {
       coarse.scan = name;
       coarse.status = CoarseStatus::kRegistered;
       coarse.sfm_from_scan = Exact(world_from_scan);
-      if (std::string(name) == "A") coarse.sfm_from_scan.translation += Eigen::Vector3d(0, 0.6, 0);
+      // RANSAC + Umeyama alone: A twice as far off as its refined pose, B without a model.
+      coarse.ransac = RansacRegistration{"too few inliers", geom::Sim3(), 2, {}};
+      if (std::string(name) == "A") {
+        coarse.sfm_from_scan.translation += Eigen::Vector3d(0, 0.6, 0);
+        coarse.ransac = RansacRegistration{"success", Exact(world_from_scan), 40, {}};
+        coarse.ransac->sfm_from_scan.translation += Eigen::Vector3d(0, 1.2, 0);
+      }
       WriteCoarseRegistration(root_ / "coarse" / (std::string(name) + ".json"), coarse);
     }
     WriteJsonFile(
@@ -462,14 +468,24 @@ TEST_F(EvalStageTest, StageWritesTheReportWithKnownValues) {
   EXPECT_NEAR(report["merging"]["fine"]["rms"].get<double>(), 0.1, 1e-9);
   EXPECT_EQ(report["merging"]["fine"]["num_unseen"].get<int>(), 0);
   EXPECT_DOUBLE_EQ(report["reference_radius"].get<double>(), 0.06);  // truth/world.json's
-  // Coarse: pairs 1 and 2 in scan A, 0.3 m off each: sqrt(2 * 0.09 / 4).
-  EXPECT_NEAR(report["merging"]["coarse"]["rms"].get<double>(), std::sqrt(0.045), 1e-9);
-  EXPECT_NEAR(report["fine_over_coarse"].get<double>(), 0.1 / std::sqrt(0.045), 1e-9);
-  // Near scans (NearScanAccuracyKnownAnswers): medians 0 (fine) and 0.15 m (coarse).
+  // Coarse + reprojection: pairs 1 and 2 in scan A, 0.3 m off each: sqrt(2 * 0.09 / 4); the
+  // paper's coarse (RANSAC): 0.6 m off each, B on its registered pose.
+  EXPECT_NEAR(report["merging"]["coarse_refined"]["rms"].get<double>(), std::sqrt(0.045), 1e-9);
+  EXPECT_NEAR(report["fine_over_coarse_refined"].get<double>(), 0.1 / std::sqrt(0.045), 1e-9);
+  EXPECT_NEAR(report["merging"]["coarse"]["rms"].get<double>(), std::sqrt(0.18), 1e-9);
+  EXPECT_NEAR(report["fine_over_coarse"].get<double>(), 0.1 / std::sqrt(0.18), 1e-9);
+  EXPECT_EQ(report["coarse_fallbacks"], json::array({"B"}));
+  EXPECT_NE(summary.markdown.find("(B: no RANSAC model, the registered pose)"), std::string::npos)
+      << summary.markdown;
+  // Near scans (NearScanAccuracyKnownAnswers): medians 0 (fine), 0.15 m (coarse + reprojection)
+  // and 0.3 m (coarse).
   EXPECT_EQ(report["merging"]["fine"]["near_scan"]["num_points"].get<int>(), 4);
-  EXPECT_NEAR(report["merging"]["coarse"]["near_scan"]["median"].get<double>(), 0.15, 1e-9);
+  EXPECT_NEAR(report["merging"]["coarse_refined"]["near_scan"]["median"].get<double>(), 0.15, 1e-9);
+  EXPECT_NEAR(report["merging"]["coarse"]["near_scan"]["median"].get<double>(), 0.3, 1e-9);
   EXPECT_NEAR(report["fine_over_coarse_near_scan"].get<double>(), 0.0, 1e-9);
-  EXPECT_NE(summary.markdown.find("| near scans | 150.00 mm \\| 300.00 mm (4 points) |"),
+  EXPECT_NEAR(report["fine_over_coarse_refined_near_scan"].get<double>(), 0.0, 1e-9);
+  EXPECT_NE(summary.markdown.find("| near scans | 300.00 mm \\| 600.00 mm (4 points) | 150.00 mm "
+                                  "\\| 300.00 mm (4 points) |"),
             std::string::npos)
       << summary.markdown;
   EXPECT_FALSE(report["merging"].contains("similarity_icp"));
@@ -543,7 +559,8 @@ TEST_F(EvalStageTest, StageWritesTheReportWithKnownValues) {
   EXPECT_NEAR(report["poses"]["fine"]["scans"][0]["position"].get<double>(), 0.0, 1e-9);
 
   // The tables, in the paper's layout, with the values above.
-  EXPECT_NE(summary.markdown.find("| Method | Baseline: Coarse | Knapitsch et al. |"),
+  EXPECT_NE(summary.markdown.find(
+                "| Method | Baseline: Coarse | Coarse + reprojection | Knapitsch et al. |"),
             std::string::npos);
   EXPECT_NE(summary.tables.find("100.00 mm"), std::string::npos);  // fine RMS
   EXPECT_NE(summary.tables.find("not measured"), std::string::npos);

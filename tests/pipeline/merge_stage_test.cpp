@@ -260,6 +260,54 @@ TEST(MergeStage, BaselinesRunOnTheSameInputs) {
   EXPECT_EQ(std::string(ToString(MergeBaseline::kPointToPlaneIcp)), "point_to_plane_icp");
 }
 
+TEST(MergeStage, ScansStartFromTheRansacModelOrTheRefinedPose) {
+  testing::ScopedTempDir dir;
+  const TestWorkspace ws = WriteWorkspace(dir.path());
+  // scan_a's RANSAC model lies 0.1 further off than its refined pose; scan_b has none.
+  const fs::path path_a = dir.path() / "coarse" / "scan_a.json";
+  CoarseRegistration a = ReadCoarseRegistration(path_a);
+  geom::Sim3 ransac_a = ws.coarse[0];
+  ransac_a.translation += Eigen::Vector3d(0.1, 0.0, -0.1);
+  a.ransac = RansacRegistration{"success", ransac_a, a.correspondences, {}};
+  WriteCoarseRegistration(path_a, a);
+  const fs::path path_b = dir.path() / "coarse" / "scan_b.json";
+  CoarseRegistration b = ReadCoarseRegistration(path_b);
+  b.ransac = RansacRegistration{"too few inliers", geom::Sim3(), 2, {}};
+  WriteCoarseRegistration(path_b, b);
+  const MergeInputs inputs = LoadMergeInputs(Workspace(dir.path()));
+
+  MergeOptions from_ransac;  // the default
+  EXPECT_EQ(from_ransac.ToJson()["start"], "ransac");
+  const MergeResult coarse = ComputeBaseline(inputs, MergeBaseline::kCoarse, from_ransac);
+  EXPECT_EQ(coarse.scans[0].sfm_from_scan.translation, ransac_a.translation);
+  EXPECT_EQ(coarse.scans[1].sfm_from_scan.translation, ws.coarse[1].translation);
+  EXPECT_EQ(coarse.started_refined, std::vector<std::string>{"scan_b"});
+
+  MergeOptions from_refined;
+  from_refined.start = MergeStart::kRefined;
+  EXPECT_EQ(from_refined.ToJson()["start"], "refined");
+  const MergeResult refined = ComputeBaseline(inputs, MergeBaseline::kCoarse, from_refined);
+  EXPECT_EQ(refined.scans[0].sfm_from_scan.translation, ws.coarse[0].translation);
+  EXPECT_TRUE(refined.started_refined.empty());
+
+  // From either start the merge reaches the same optimum, far closer to the truth than both.
+  const MergeResult fine_ransac = ComputeMerge(inputs, from_ransac);
+  const MergeResult fine_refined = ComputeMerge(inputs, from_refined);
+  EXPECT_GT(fine_ransac.summary.initial.space(), fine_refined.summary.initial.space());
+  const double error_ransac = ScanBErrorInScanA(ws, fine_ransac.scans);
+  const double error_refined = ScanBErrorInScanA(ws, fine_refined.scans);
+  EXPECT_LT(error_ransac, 0.5 * ScanBErrorInScanA(ws, coarse.scans));
+  EXPECT_NEAR(error_ransac, error_refined, 1e-3 + 0.1 * error_refined);
+
+  EXPECT_EQ(ParseMergeStart("refined", "--start"), MergeStart::kRefined);
+  try {
+    ParseMergeStart("prior", "--start");
+    FAIL() << "expected an Error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.where(), "--start");
+  }
+}
+
 TEST(MergeStage, StageWritesMergedFolderAndSkipsWhenUpToDate) {
   testing::ScopedTempDir dir;
   WriteWorkspace(dir.path());
