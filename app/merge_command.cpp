@@ -1,6 +1,6 @@
 // `scanmerge merge --workspace WS [--omega auto|VALUE] [--loss huber:DELTA]
-// [--start ransac|refined] [--force]`: the fine merging by generalized bundle adjustment
-// (pipeline/merge_stage.h).
+// [--start refined|ransac] [--omega-from ransac|refined] [--force]`: the fine merging by
+// generalized bundle adjustment (pipeline/merge_stage.h).
 #include <cmath>
 #include <cstdio>
 #include <memory>
@@ -17,7 +17,8 @@ struct MergeArgs {
   std::string workspace;
   std::string omega = "auto";
   std::string loss;
-  std::string start = "ransac";
+  std::string start = "refined";
+  std::string omega_from = "ransac";
   bool force = false;
 };
 
@@ -44,14 +45,19 @@ void RegisterMergeCommand(CLI::App& app, CommandRegistry* registry) {
   command->add_option("--loss", args->loss, "robust loss, huber:DELTA (sigma units; default 2)");
   command
       ->add_option("--start", args->start,
-                   "each scan's start: ransac (the paper's coarse registration) or refined (the "
-                   "register stage's pose)")
+                   "each scan's start: refined (the register stage's pose) or ransac (the paper's "
+                   "coarse registration, RANSAC + Umeyama)")
+      ->capture_default_str();
+  command
+      ->add_option("--omega-from", args->omega_from,
+                   "the scan poses at which Eq. cost sets omega: ransac or refined")
       ->capture_default_str();
   command->add_flag("--force", args->force, "run even when merged/ is up to date");
   registry->Add(command, [args] {
     pipeline::MergeOptions options;
     options.solver.show_progress = true;
-    options.start = pipeline::ParseMergeStart(args->start, "--start");
+    options.start = pipeline::ParseCoarsePose(args->start, "--start");
+    options.omega_from = pipeline::ParseCoarsePose(args->omega_from, "--omega-from");
     if (args->omega != "auto") {
       options.solver.omega = ParseNonNegative(args->omega, "--omega", "auto or a number >= 0");
     }

@@ -744,12 +744,6 @@ ScanPoses ReadMergedScans(const Workspace& workspace) {
   return poses;
 }
 
-// Which pose of coarse/<scan>.json a method takes.
-enum class CoarsePose {
-  kRegistered,  // sfm_from_scan: what the register stage settled on (refined by reprojection)
-  kRansac,      // the paper's coarse registration, RANSAC + Umeyama alone (its "ransac" block)
-};
-
 // coarse/<scan>.json of every registered scan, in name order. For kRansac, a scan whose file has no
 // successful RANSAC model (registered from its prior, or written without one) takes its registered
 // pose and is named in `fallbacks`.
@@ -1145,9 +1139,12 @@ std::string MarkdownTables(const json& report) {
   md += fmt::format(
       "; Coarse + reprojection is the register stage's result, each scan refined on its laser "
       "points' reprojection into the captured images with the cameras held. Knapitsch et al., "
-      "Schöps et al. and the ω sweep start each scan from the {} (merge --start {}).\n",
-      report.value("merge_start", "") == "refined" ? "latter" : "former",
-      report.value("merge_start", ""));
+      "Schöps et al. and the ω sweep start each scan from the {} (merge --start {}), and Eq. "
+      "cost sets ω at the {} (--omega-from {}).\n",
+      report.value("merge_start", "") == "ransac" ? "former" : "latter",
+      report.value("merge_start", ""),
+      report.value("merge_omega_from", "") == "ransac" ? "former" : "latter",
+      report.value("merge_omega_from", ""));
   if (report.contains("fine_over_coarse")) {
     md += fmt::format("\nFine / coarse: {:.3f}", report["fine_over_coarse"].get<double>());
     if (report.contains("fine_over_coarse_refined")) {
@@ -1298,7 +1295,7 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
     const geom::Reconstruction fine_model =
         geom::ReadColmapModel((workspace.merged() / "sparse").string());
     const ScanPoses fine_scans = ReadMergedScans(workspace);
-    const ScanPoses coarse_scans = ReadCoarseScans(workspace, CoarsePose::kRegistered);
+    const ScanPoses coarse_scans = ReadCoarseScans(workspace, CoarsePose::kRefined);
     std::vector<std::string> ransac_fallbacks;
     const ScanPoses ransac_scans =
         ReadCoarseScans(workspace, CoarsePose::kRansac, &ransac_fallbacks);
@@ -1306,6 +1303,7 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
     json report = {{"format", "scanmerge-eval-1"}};
     report["coarse_fallbacks"] = ransac_fallbacks;
     report["merge_start"] = ToString(options.merge.start);
+    report["merge_omega_from"] = ToString(options.merge.omega_from);
     // The paper's baseline is its coarse registration, RANSAC + Umeyama; the register stage's
     // refinement by reprojection (cameras held) is a step towards the fine merge, measured apart.
     std::vector<Method> methods = {
@@ -1388,8 +1386,11 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
       std::vector<SweepEntry> entries;
       for (size_t k = 0; k < num_sweep; ++k) {
         const MergeResult& r = results[num_baselines + k];
-        entries.push_back({options.omega_lg[k], r.summary.omega, r.summary.initial_cost_ratio,
-                           r.summary.num_iterations,
+        // r_c where Eq. cost took it (MergeOptions::omega_from), not at the start.
+        const double rc = r.omega_costs.reprojection > 0.0
+                              ? r.summary.omega * r.omega_costs.space() / r.omega_costs.reprojection
+                              : 0.0;
+        entries.push_back({options.omega_lg[k], r.summary.omega, rc, r.summary.num_iterations,
                            ComputeMergingAccuracy(r.reconstruction, PosesOf(r), truth, &visibility),
                            ComputeNearScanAccuracy(r.reconstruction, PosesOf(r), truth,
                                                    options.near_scan_radius)});

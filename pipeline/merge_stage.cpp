@@ -74,15 +74,21 @@ double LaserReprojectionRms(const std::vector<optimize::SpaceCorrespondence>& te
   return n == 0 ? 0.0 : std::sqrt(sum / n);
 }
 
-// The registered scans with at least one inlier, their start poses (MergeOptions::start) and terms,
-// and the left-out ones.
+// The registered scans with at least one inlier, their start poses (MergeOptions::start), the poses
+// Eq. cost is taken at (MergeOptions::omega_from) and terms, and the left-out ones.
 struct Registered {
   std::vector<const MergeInputs::Scan*> scans;
   std::vector<geom::Sim3> start;
+  std::vector<geom::Sim3> omega_from;
   std::vector<std::vector<optimize::SpaceCorrespondence>> terms;  // per scan, scan index = position
   std::vector<LeftOutScan> left_out;
-  std::vector<std::string> started_refined;
+  std::vector<std::string> without_ransac;
 };
+
+const geom::Sim3& PoseOf(const CoarseRegistration& coarse, CoarsePose pose) {
+  const geom::Sim3* ransac = pose == CoarsePose::kRansac ? RansacModel(coarse) : nullptr;
+  return ransac != nullptr ? *ransac : coarse.sfm_from_scan;
+}
 
 Registered SelectRegistered(const MergeInputs& inputs, const MergeOptions& options) {
   Registered r;
@@ -91,20 +97,19 @@ Registered SelectRegistered(const MergeInputs& inputs, const MergeOptions& optio
       r.left_out.push_back({scan.name, scan.coarse.reason});
       continue;
     }
-    const geom::Sim3* ransac =
-        options.start == MergeStart::kRansac ? RansacModel(scan.coarse) : nullptr;
-    const geom::Sim3& start = ransac != nullptr ? *ransac : scan.coarse.sfm_from_scan;
+    const geom::Sim3& start = PoseOf(scan.coarse, options.start);
     std::vector<optimize::SpaceCorrespondence> terms = InlierTerms(
         scan, start, static_cast<int>(r.scans.size()), inputs.model, options.max_track_distance);
     if (terms.empty()) {
       r.left_out.push_back({scan.name, "registered without inlier correspondences"});
       continue;
     }
-    if (options.start == MergeStart::kRansac && ransac == nullptr) {
-      r.started_refined.push_back(scan.name);
-    }
+    const bool wants_ransac =
+        options.start == CoarsePose::kRansac || options.omega_from == CoarsePose::kRansac;
+    if (wants_ransac && RansacModel(scan.coarse) == nullptr) r.without_ransac.push_back(scan.name);
     r.scans.push_back(&scan);
     r.start.push_back(start);
+    r.omega_from.push_back(PoseOf(scan.coarse, options.omega_from));
     r.terms.push_back(std::move(terms));
   }
   if (r.scans.empty()) {
@@ -114,12 +119,12 @@ Registered SelectRegistered(const MergeInputs& inputs, const MergeOptions& optio
   return r;
 }
 
-// Inlier-weighted geometric mean of the start poses' scales.
-double MeanScale(const Registered& r) {
+// Inlier-weighted geometric mean of the scales of `poses` (one per registered scan).
+double MeanScale(const Registered& r, const std::vector<geom::Sim3>& poses) {
   double log_sum = 0.0, weight = 0.0;
   for (size_t i = 0; i < r.scans.size(); ++i) {
     const double n = static_cast<double>(r.terms[i].size());
-    log_sum += n * std::log(r.start[i].scale);
+    log_sum += n * std::log(poses[i].scale);
     weight += n;
   }
   return std::exp(log_sum / weight);
@@ -136,6 +141,18 @@ geom::Sim3 RescaledAboutInliers(const std::vector<optimize::SpaceCorrespondence>
   if (!terms.empty()) centroid /= static_cast<double>(terms.size());
   return geom::Sim3(scale, coarse.rotation,
                     coarse.translation + (coarse.scale - scale) * (coarse.rotation * centroid));
+}
+
+// `poses` under their inlier-weighted mean scale when the scans are refined, as they are otherwise.
+std::vector<geom::Sim3> StartPoses(const Registered& r, const std::vector<geom::Sim3>& poses,
+                                   const MergeOptions& options) {
+  if (!options.solver.refine_scans) return poses;
+  const double scale = MeanScale(r, poses);
+  std::vector<geom::Sim3> rescaled;
+  for (size_t i = 0; i < poses.size(); ++i) {
+    rescaled.push_back(RescaledAboutInliers(r.terms[i], poses[i], scale));
+  }
+  return rescaled;
 }
 
 std::vector<MergedScan> Scans(const Registered& r, const geom::Reconstruction& before,
@@ -224,25 +241,26 @@ void MergeOptions::Check() const {
   }
 }
 
-const char* ToString(MergeStart start) {
-  switch (start) {
-    case MergeStart::kRansac:
+const char* ToString(CoarsePose pose) {
+  switch (pose) {
+    case CoarsePose::kRansac:
       return "ransac";
-    case MergeStart::kRefined:
+    case CoarsePose::kRefined:
       return "refined";
   }
   return "?";
 }
 
-MergeStart ParseMergeStart(const std::string& text, const std::string& flag) {
-  for (MergeStart start : {MergeStart::kRansac, MergeStart::kRefined}) {
-    if (text == ToString(start)) return start;
+CoarsePose ParseCoarsePose(const std::string& text, const std::string& flag) {
+  for (CoarsePose pose : {CoarsePose::kRansac, CoarsePose::kRefined}) {
+    if (text == ToString(pose)) return pose;
   }
   throw Error("", flag, "expected ransac or refined, got \"" + text + "\"");
 }
 
 nlohmann::json MergeOptions::ToJson() const {
   return {{"start", ToString(start)},
+          {"omega_from", ToString(omega_from)},
           {"max_track_distance", max_track_distance},
           {"omega", solver.omega},
           {"cost_ratio", solver.cost_ratio},
@@ -363,18 +381,25 @@ MergeResult ComputeMerge(const MergeInputs& inputs, const MergeOptions& options)
   const Registered registered = SelectRegistered(inputs, options);
   MergeResult result;
   result.left_out = registered.left_out;
-  result.started_refined = registered.started_refined;
+  result.without_ransac = registered.without_ransac;
   result.reconstruction = inputs.model;
-  std::vector<geom::Sim3> sfm_from_scan;
-  const double scale = options.solver.refine_scans ? MeanScale(registered) : 0.0;
-  for (size_t i = 0; i < registered.scans.size(); ++i) {
-    const geom::Sim3& start = registered.start[i];
-    sfm_from_scan.push_back(options.solver.refine_scans
-                                ? RescaledAboutInliers(registered.terms[i], start, scale)
-                                : start);
+  const std::vector<optimize::SpaceCorrespondence> terms = Flatten(registered);
+  optimize::GeneralizedBaOptions solver = options.solver;
+  if (solver.omega < 0.0 && options.omega_from != options.start) {
+    // Eq. cost at omega_from's poses: a solve of no iterations there only takes the costs.
+    optimize::GeneralizedBaOptions costs_only = solver;
+    costs_only.max_num_iterations = 0;
+    costs_only.show_progress = false;
+    geom::Reconstruction model = inputs.model;
+    std::vector<geom::Sim3> poses = StartPoses(registered, registered.omega_from, options);
+    const optimize::GeneralizedBaSummary at =
+        Solve(costs_only, terms, &model, &poses, inputs.workspace);
+    solver.omega = at.omega;
+    result.omega_costs = at.initial;
   }
-  result.summary = Solve(options.solver, Flatten(registered), &result.reconstruction,
-                         &sfm_from_scan, inputs.workspace);
+  std::vector<geom::Sim3> sfm_from_scan = StartPoses(registered, registered.start, options);
+  result.summary = Solve(solver, terms, &result.reconstruction, &sfm_from_scan, inputs.workspace);
+  if (solver.omega < 0.0) result.omega_costs = result.summary.initial;
   result.scans = Scans(registered, inputs.model, result.reconstruction, sfm_from_scan);
   FinishResult(&result, result.summary.scale);
   return result;
@@ -402,7 +427,7 @@ MergeResult ComputeBaseline(const MergeInputs& inputs, MergeBaseline baseline,
   const Registered registered = SelectRegistered(inputs, options);
   MergeResult result;
   result.left_out = registered.left_out;
-  result.started_refined = registered.started_refined;
+  result.without_ransac = registered.without_ransac;
   result.reconstruction = inputs.model;
   std::vector<geom::Sim3> sfm_from_scan = registered.start;
   if (baseline == MergeBaseline::kSimilarityIcp) {
@@ -499,7 +524,8 @@ nlohmann::json MergeReportToJson(const MergeResult& result, const MergeOptions& 
             {"skipped_observations", s.num_skipped_observations}}},
           {"scale", result.scale},
           {"scans", scans},
-          {"started_refined", result.started_refined},
+          {"without_ransac", result.without_ransac},
+          {"omega_costs", CostsToJson(result.omega_costs, s.omega)},
           {"left_out", left_out}};
 }
 

@@ -12,9 +12,10 @@
 // photometric alignment, this one the merge's own bundle adjustment with the scans and their scales
 // fixed).
 //
-// Each scan starts from its coarse registration (MergeOptions::start: the paper's RANSAC + Umeyama
-// model by default, or the register stage's refined pose). The shared scale starts at the
-// inlier-weighted geometric mean of those scales, and each scan is rescaled to it about the
+// Each scan starts from its coarse registration (MergeOptions::start: the register stage's refined
+// pose by default, or the paper's RANSAC + Umeyama model), while omega comes from Eq. cost at the
+// paper's coarse registration (MergeOptions::omega_from). The shared scale starts at the
+// inlier-weighted geometric mean of the start scales, and each scan is rescaled to it about the
 // centroid of its inlier laser points, so that no scan starts off by its scale difference times its
 // extent.
 #pragma once
@@ -34,22 +35,24 @@
 
 namespace scanmerge::pipeline {
 
-// Where each scan's pose starts. The paper's fine merge starts from its coarse registration,
-// RANSAC + Umeyama, and Eq. cost sets omega so that the space terms cost what the reprojection
-// terms cost there. The register stage's refinement by reprojection already fits the ties to
-// their noise floor, so that from it Eq. cost gives a far larger omega (13.1 against 0.67 on the
-// small world), which the omega sweep ranks third there; from either start the merge reaches the
-// same optimum (reference pairs 38.9 and 38.7 mm; seed 2 72.7 both).
-enum class MergeStart {
-  kRansac,   // coarse/<scan>.json's RANSAC model; the refined pose for a scan without one
-  kRefined,  // coarse/<scan>.json's sfm_from_scan, as the register stage settled on it
+// A scan's coarse pose, of the two that coarse/<scan>.json holds.
+enum class CoarsePose {
+  kRansac,   // the paper's coarse registration, RANSAC + Umeyama; the refined pose without one
+  kRefined,  // sfm_from_scan, as the register stage settled on it (refined by reprojection)
 };
-const char* ToString(MergeStart start);
+const char* ToString(CoarsePose pose);
 // "ransac" or "refined"; throws scanmerge::Error naming `flag` otherwise.
-MergeStart ParseMergeStart(const std::string& text, const std::string& flag);
+CoarsePose ParseCoarsePose(const std::string& text, const std::string& flag);
 
 struct MergeOptions {
-  MergeStart start = MergeStart::kRansac;
+  // Where each scan starts the solve: the best pose there is, since a RANSAC model from a handful
+  // of inliers can lie in another basin (on the small world planned at t_c = 1/4, scan_0052's 10
+  // inliers gave one the merge left 0.9 m and 4 deg off).
+  CoarsePose start = CoarsePose::kRefined;
+  // Where Eq. cost takes its initial costs when solver.omega < 0: as the paper, at its coarse
+  // registration. At the refined poses the space terms already sit at their noise floor, and
+  // omega comes out 20 times larger (13.1 against 0.67 on the small world).
+  CoarsePose omega_from = CoarsePose::kRansac;
   // omega (< 0: by Eq. cost), the cost ratio, Huber's delta, sigmas and the Ceres settings.
   optimize::GeneralizedBaOptions solver;
   // The ICP baselines; distances in metres in the scan frame.
@@ -104,9 +107,12 @@ struct MergeResult {
   geom::Reconstruction reconstruction;  // refined (the SfM's own frame)
   std::vector<MergedScan> scans;        // registered scans, in name order
   std::vector<LeftOutScan> left_out;    // with register's reason
-  // Registered scans that started from their refined pose under MergeStart::kRansac (no RANSAC
-  // model), in name order.
-  std::vector<std::string> started_refined;
+  // Registered scans without a RANSAC model, which take their refined pose where options ask for
+  // kRansac, in name order.
+  std::vector<std::string> without_ransac;
+  // The unweighted initial costs Eq. cost took omega from, at options.omega_from's poses (those of
+  // summary.initial when they are the start); zero when omega was given.
+  optimize::GbaTermCosts omega_costs;
   // SfM units per metre: the shared s (baselines without one: the inlier-weighted geometric mean
   // of the per-scan scales).
   double scale = 1.0;

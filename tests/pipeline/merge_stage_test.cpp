@@ -260,7 +260,7 @@ TEST(MergeStage, BaselinesRunOnTheSameInputs) {
   EXPECT_EQ(std::string(ToString(MergeBaseline::kPointToPlaneIcp)), "point_to_plane_icp");
 }
 
-TEST(MergeStage, ScansStartFromTheRansacModelOrTheRefinedPose) {
+TEST(MergeStage, ScansStartFromTheirRefinedPoseAndOmegaComesFromTheRansacModel) {
   testing::ScopedTempDir dir;
   const TestWorkspace ws = WriteWorkspace(dir.path());
   // scan_a's RANSAC model lies 0.1 further off than its refined pose; scan_b has none.
@@ -276,35 +276,42 @@ TEST(MergeStage, ScansStartFromTheRansacModelOrTheRefinedPose) {
   WriteCoarseRegistration(path_b, b);
   const MergeInputs inputs = LoadMergeInputs(Workspace(dir.path()));
 
-  MergeOptions from_ransac;  // the default
-  EXPECT_EQ(from_ransac.ToJson()["start"], "ransac");
+  const MergeOptions defaults;
+  EXPECT_EQ(defaults.ToJson()["start"], "refined");
+  EXPECT_EQ(defaults.ToJson()["omega_from"], "ransac");
+  const MergeResult refined = ComputeBaseline(inputs, MergeBaseline::kCoarse, defaults);
+  EXPECT_EQ(refined.scans[0].sfm_from_scan.translation, ws.coarse[0].translation);
+  EXPECT_EQ(refined.without_ransac, std::vector<std::string>{"scan_b"});
+  MergeOptions from_ransac;
+  from_ransac.start = CoarsePose::kRansac;
   const MergeResult coarse = ComputeBaseline(inputs, MergeBaseline::kCoarse, from_ransac);
   EXPECT_EQ(coarse.scans[0].sfm_from_scan.translation, ransac_a.translation);
   EXPECT_EQ(coarse.scans[1].sfm_from_scan.translation, ws.coarse[1].translation);
-  EXPECT_EQ(coarse.started_refined, std::vector<std::string>{"scan_b"});
 
-  MergeOptions from_refined;
-  from_refined.start = MergeStart::kRefined;
-  EXPECT_EQ(from_refined.ToJson()["start"], "refined");
-  const MergeResult refined = ComputeBaseline(inputs, MergeBaseline::kCoarse, from_refined);
-  EXPECT_EQ(refined.scans[0].sfm_from_scan.translation, ws.coarse[0].translation);
-  EXPECT_TRUE(refined.started_refined.empty());
-
-  // From either start the merge reaches the same optimum, far closer to the truth than both.
+  // Eq. cost at the RANSAC poses, the solve from the refined ones: omega is the one a solve from
+  // the RANSAC poses takes, smaller than the refined poses' (their space terms cost less), and the
+  // merge reaches the same optimum from either start, far closer to the truth than the start.
+  const MergeResult fine = ComputeMerge(inputs, defaults);
   const MergeResult fine_ransac = ComputeMerge(inputs, from_ransac);
-  const MergeResult fine_refined = ComputeMerge(inputs, from_refined);
-  EXPECT_GT(fine_ransac.summary.initial.space(), fine_refined.summary.initial.space());
-  const double error_ransac = ScanBErrorInScanA(ws, fine_ransac.scans);
-  const double error_refined = ScanBErrorInScanA(ws, fine_refined.scans);
-  EXPECT_LT(error_ransac, 0.5 * ScanBErrorInScanA(ws, coarse.scans));
-  EXPECT_NEAR(error_ransac, error_refined, 1e-3 + 0.1 * error_refined);
+  MergeOptions all_refined;
+  all_refined.omega_from = CoarsePose::kRefined;
+  const MergeResult fine_refined = ComputeMerge(inputs, all_refined);
+  EXPECT_DOUBLE_EQ(fine.summary.omega, fine_ransac.summary.omega);
+  EXPECT_EQ(fine.omega_costs.reprojection, fine_ransac.summary.initial.reprojection);
+  EXPECT_EQ(fine.omega_costs.space(), fine_ransac.summary.initial.space());
+  EXPECT_LT(fine.summary.omega, fine_refined.summary.omega);
+  EXPECT_LT(fine.summary.initial_cost_ratio, 1.0);  // at the refined start
+  EXPECT_EQ(fine_refined.omega_costs.space(), fine_refined.summary.initial.space());
+  const double error = ScanBErrorInScanA(ws, fine.scans);
+  EXPECT_LT(error, 0.5 * ScanBErrorInScanA(ws, refined.scans));
+  EXPECT_NEAR(error, ScanBErrorInScanA(ws, fine_ransac.scans), 1e-3 + 0.1 * error);
 
-  EXPECT_EQ(ParseMergeStart("refined", "--start"), MergeStart::kRefined);
+  EXPECT_EQ(ParseCoarsePose("ransac", "--start"), CoarsePose::kRansac);
   try {
-    ParseMergeStart("prior", "--start");
+    ParseCoarsePose("prior", "--omega-from");
     FAIL() << "expected an Error";
   } catch (const Error& e) {
-    EXPECT_EQ(e.where(), "--start");
+    EXPECT_EQ(e.where(), "--omega-from");
   }
 }
 
