@@ -1300,7 +1300,7 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
     const ScanPoses ransac_scans =
         ReadCoarseScans(workspace, CoarsePose::kRansac, &ransac_fallbacks);
 
-    json report = {{"format", "scanmerge-eval-1"}};
+    json report = {{"format", "scanmerge-eval-2"}};
     report["coarse_fallbacks"] = ransac_fallbacks;
     report["merge_start"] = ToString(options.merge.start);
     report["merge_omega_from"] = ToString(options.merge.omega_from);
