@@ -1424,9 +1424,10 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
       report["omega_sweep"] = sweep;
     }
 
-    const PoseErrors image_poses = ComputePoseErrors(sparse, coarse_scans, truth);
+    const PoseErrors coarse_poses = ComputePoseErrors(sparse, coarse_scans, truth);
     const PoseErrors fine_poses = ComputePoseErrors(fine_model, fine_scans, truth);
-    report["poses"] = {{"image_only", PoseErrorsToJson(image_poses)},
+    // The input SfM's cameras with the register stage's scan poses: merging's coarse_refined.
+    report["poses"] = {{"coarse_refined", PoseErrorsToJson(coarse_poses)},
                        {"fine", PoseErrorsToJson(fine_poses)}};
     if (truth.sfm_scale) {
       report["scale"] = {{"true_sfm_per_metre", *truth.sfm_scale},
@@ -1510,7 +1511,7 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
       // every laser point), then scored together in one sweep over the streamed ground truth.
       const double voxel_size = tau / 2;
       const std::vector<Eigen::Vector3f> image_cloud =
-          GroundSfmPoints(sparse, truth, image_poses.world_from_sfm);
+          GroundSfmPoints(sparse, truth, coarse_poses.world_from_sfm);
       // Methods with the same scans (t_c = 1/8 often is every scan present) share one cloud.
       std::vector<std::vector<Eigen::Vector3f>> clouds;
       std::vector<size_t> cloud_of(cm.size(), 0);

@@ -554,8 +554,10 @@ TEST_F(EvalStageTest, StageWritesTheReportWithKnownValues) {
   EXPECT_EQ(report["planning"][1]["num_scans"].get<int>(), 2);
 
   // Poses: the sparse model is exact, scan A's coarse pose 0.3 m off; the fine scans exact.
-  EXPECT_NEAR(report["poses"]["image_only"]["position_max"].get<double>(), 0.0, 1e-9);
-  EXPECT_NEAR(report["poses"]["image_only"]["scans"][0]["position"].get<double>(), 0.3, 1e-9);
+  EXPECT_NEAR(report["poses"]["coarse_refined"]["position_max"].get<double>(), 0.0, 1e-9);
+  EXPECT_NEAR(report["poses"]["coarse_refined"]["scans"][0]["position"].get<double>(), 0.3, 1e-9);
+  EXPECT_NE(summary.markdown.find("| coarse_refined | A | 300.00 mm |"), std::string::npos)
+      << summary.markdown;
   EXPECT_NEAR(report["poses"]["fine"]["scans"][0]["position"].get<double>(), 0.0, 1e-9);
 
   // The tables, in the paper's layout, with the values above.
