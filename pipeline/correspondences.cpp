@@ -204,6 +204,28 @@ const geom::Sim3* RansacModel(const CoarseRegistration& coarse) {
   return success ? &coarse.ransac->sfm_from_scan : nullptr;
 }
 
+const char* ToString(CoarsePose pose) {
+  switch (pose) {
+    case CoarsePose::kRansac:
+      return "ransac";
+    case CoarsePose::kRefined:
+      return "refined";
+  }
+  return "?";
+}
+
+CoarsePose ParseCoarsePose(const std::string& text, const std::string& flag) {
+  for (CoarsePose pose : {CoarsePose::kRansac, CoarsePose::kRefined}) {
+    if (text == ToString(pose)) return pose;
+  }
+  throw Error("", flag, "expected ransac or refined, got \"" + text + "\"");
+}
+
+const geom::Sim3& PoseOf(const CoarseRegistration& coarse, CoarsePose pose) {
+  const geom::Sim3* ransac = pose == CoarsePose::kRansac ? RansacModel(coarse) : nullptr;
+  return ransac != nullptr ? *ransac : coarse.sfm_from_scan;
+}
+
 void WriteScanMatches(const std::filesystem::path& path, const ScanMatches& matches) {
   nlohmann::json pairs = nlohmann::json::array();
   for (const ViewImagePair& p : matches.pairs) {

@@ -124,6 +124,16 @@ struct CoarseRegistration {
 // "ransac" block, or a failed one).
 const geom::Sim3* RansacModel(const CoarseRegistration& coarse);
 
+// A scan's coarse pose, of the two that coarse/<scan>.json holds.
+enum class CoarsePose {
+  kRansac,   // the paper's coarse registration, RANSAC + Umeyama; the refined pose without one
+  kRefined,  // sfm_from_scan, as the register stage settled on it (refined by reprojection)
+};
+const char* ToString(CoarsePose pose);
+// "ransac" or "refined"; throws scanmerge::Error naming `flag` otherwise.
+CoarsePose ParseCoarsePose(const std::string& text, const std::string& flag);
+const geom::Sim3& PoseOf(const CoarseRegistration& coarse, CoarsePose pose);
+
 // coarse/<scan>.json.
 void WriteCoarseRegistration(const std::filesystem::path& path, const CoarseRegistration& coarse);
 // Checks every key; inlier indices must lie in [0, correspondences) and appear once.

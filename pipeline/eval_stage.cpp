@@ -744,11 +744,14 @@ ScanPoses ReadMergedScans(const Workspace& workspace) {
   return poses;
 }
 
-// coarse/<scan>.json of every registered scan, in name order. For kRansac, a scan whose file has no
-// successful RANSAC model (registered from its prior, or written without one) takes its registered
-// pose and is named in `fallbacks`.
-ScanPoses ReadCoarseScans(const Workspace& workspace, CoarsePose which,
-                          std::vector<std::string>* fallbacks = nullptr) {
+// The registered scans of coarse/ in name order, with both coarse poses (PoseOf).
+struct CoarseScans {
+  ScanPoses refined;
+  ScanPoses ransac;
+  std::vector<std::string> without_ransac;  // those whose `ransac` pose is the refined one
+};
+
+CoarseScans ReadCoarseScans(const Workspace& workspace) {
   const fs::path folder = workspace.coarse();
   if (!fs::is_directory(folder)) throw Error(folder.string(), "", "no coarse folder");
   std::vector<fs::path> files;
@@ -758,20 +761,16 @@ ScanPoses ReadCoarseScans(const Workspace& workspace, CoarsePose which,
     }
   }
   std::sort(files.begin(), files.end());
-  ScanPoses poses;
+  CoarseScans scans;
   for (const fs::path& path : files) {
     const CoarseRegistration coarse = ReadCoarseRegistration(path);
     if (coarse.status != CoarseStatus::kRegistered) continue;
-    const geom::Sim3* ransac = RansacModel(coarse);
-    if (which == CoarsePose::kRansac && ransac != nullptr) {
-      poses.emplace_back(coarse.scan, *ransac);
-      continue;
-    }
-    if (which == CoarsePose::kRansac && fallbacks != nullptr) fallbacks->push_back(coarse.scan);
-    poses.emplace_back(coarse.scan, coarse.sfm_from_scan);
+    scans.refined.emplace_back(coarse.scan, PoseOf(coarse, CoarsePose::kRefined));
+    scans.ransac.emplace_back(coarse.scan, PoseOf(coarse, CoarsePose::kRansac));
+    if (RansacModel(coarse) == nullptr) scans.without_ransac.push_back(coarse.scan);
   }
-  if (poses.empty()) throw Error(folder.string(), "", "no registered scan");
-  return poses;
+  if (scans.refined.empty()) throw Error(folder.string(), "", "no registered scan");
+  return scans;
 }
 
 json PrToJson(const PrecisionRecall& s) {
@@ -1295,20 +1294,17 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
     const geom::Reconstruction fine_model =
         geom::ReadColmapModel((workspace.merged() / "sparse").string());
     const ScanPoses fine_scans = ReadMergedScans(workspace);
-    const ScanPoses coarse_scans = ReadCoarseScans(workspace, CoarsePose::kRefined);
-    std::vector<std::string> ransac_fallbacks;
-    const ScanPoses ransac_scans =
-        ReadCoarseScans(workspace, CoarsePose::kRansac, &ransac_fallbacks);
+    const CoarseScans coarse = ReadCoarseScans(workspace);
 
     json report = {{"format", "scanmerge-eval-2"}};
-    report["coarse_fallbacks"] = ransac_fallbacks;
+    report["coarse_fallbacks"] = coarse.without_ransac;
     report["merge_start"] = ToString(options.merge.start);
     report["merge_omega_from"] = ToString(options.merge.omega_from);
     // The paper's baseline is its coarse registration, RANSAC + Umeyama; the register stage's
     // refinement by reprojection (cameras held) is a step towards the fine merge, measured apart.
     std::vector<Method> methods = {
-        {"coarse", "Baseline: Coarse", &sparse, ransac_scans},
-        {"coarse_refined", "Coarse + reprojection", &sparse, coarse_scans}};
+        {"coarse", "Baseline: Coarse", &sparse, coarse.ransac},
+        {"coarse_refined", "Coarse + reprojection", &sparse, coarse.refined}};
     // The baselines and the omega sweep are independent solves of the same inputs: one per
     // thread (each Ceres solve single-threaded, so the results do not depend on the count).
     std::optional<MergeInputs> inputs;
@@ -1370,9 +1366,9 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
     report["reference_radius"] = reference_radius;
     report["near_scan_radius"] = options.near_scan_radius;
     report["merging"] = merging;
-    for (const char* coarse : {"coarse", "coarse_refined"}) {
-      const json& c = merging[coarse];
-      const std::string key = std::string("fine_over_") + coarse;
+    for (const char* method : {"coarse", "coarse_refined"}) {
+      const json& c = merging[method];
+      const std::string key = std::string("fine_over_") + method;
       if (c["rms"].get<double>() > 0.0) {
         report[key] = merging["fine"]["rms"].get<double>() / c["rms"].get<double>();
       }
@@ -1424,7 +1420,7 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
       report["omega_sweep"] = sweep;
     }
 
-    const PoseErrors coarse_poses = ComputePoseErrors(sparse, coarse_scans, truth);
+    const PoseErrors coarse_poses = ComputePoseErrors(sparse, coarse.refined, truth);
     const PoseErrors fine_poses = ComputePoseErrors(fine_model, fine_scans, truth);
     // The input SfM's cameras with the register stage's scan poses: merging's coarse_refined.
     report["poses"] = {{"coarse_refined", PoseErrorsToJson(coarse_poses)},

@@ -85,11 +85,6 @@ struct Registered {
   std::vector<std::string> without_ransac;
 };
 
-const geom::Sim3& PoseOf(const CoarseRegistration& coarse, CoarsePose pose) {
-  const geom::Sim3* ransac = pose == CoarsePose::kRansac ? RansacModel(coarse) : nullptr;
-  return ransac != nullptr ? *ransac : coarse.sfm_from_scan;
-}
-
 Registered SelectRegistered(const MergeInputs& inputs, const MergeOptions& options) {
   Registered r;
   for (const MergeInputs::Scan& scan : inputs.scans) {
@@ -239,23 +234,6 @@ void MergeOptions::Check() const {
   if (!(std::isfinite(max_track_distance) && max_track_distance >= 0.0)) {
     throw Error("", "merge options", "max_track_distance must be finite and >= 0");
   }
-}
-
-const char* ToString(CoarsePose pose) {
-  switch (pose) {
-    case CoarsePose::kRansac:
-      return "ransac";
-    case CoarsePose::kRefined:
-      return "refined";
-  }
-  return "?";
-}
-
-CoarsePose ParseCoarsePose(const std::string& text, const std::string& flag) {
-  for (CoarsePose pose : {CoarsePose::kRansac, CoarsePose::kRefined}) {
-    if (text == ToString(pose)) return pose;
-  }
-  throw Error("", flag, "expected ransac or refined, got \"" + text + "\"");
 }
 
 nlohmann::json MergeOptions::ToJson() const {

@@ -35,15 +35,6 @@
 
 namespace scanmerge::pipeline {
 
-// A scan's coarse pose, of the two that coarse/<scan>.json holds.
-enum class CoarsePose {
-  kRansac,   // the paper's coarse registration, RANSAC + Umeyama; the refined pose without one
-  kRefined,  // sfm_from_scan, as the register stage settled on it (refined by reprojection)
-};
-const char* ToString(CoarsePose pose);
-// "ransac" or "refined"; throws scanmerge::Error naming `flag` otherwise.
-CoarsePose ParseCoarsePose(const std::string& text, const std::string& flag);
-
 struct MergeOptions {
   // Where each scan starts the solve: the best pose there is, since a RANSAC model from a handful
   // of inliers can lie in another basin (on the small world planned at t_c = 1/4, scan_0052's 10
