@@ -1,6 +1,9 @@
 // Splatter throughput on the cube map of issue 5: points on a sphere of radius 10 m around the scan
-// origin, in scan order (rings of elevation, each swept in azimuth), into six 3840 x 3840 faces.
-//   BM_CpuSplat20M/threads   Mpts/s (items_per_second) of a whole frame: Begin, Add, Finish
+// origin, in scan order, into six 3840 x 3840 faces. Two orders: rings of elevation, each swept in
+// azimuth, at near uniform density; and columns, as a terrestrial scanner sweeps (the mirror turns
+// in elevation, the head steps in azimuth), at equal angle steps, so ever denser towards the poles.
+//   BM_CpuSplat20M/threads/order   Mpts/s (items_per_second) of a whole frame: Begin, Add, Finish;
+//                                  order 0 rings, 1 columns
 //   BM_FirstFrame20M         one frame into freshly allocated images
 //   BM_GlSplat20M/ctx    the same frame through the GL splatter, OSMesa (0) or EGL (1); the label
 //                        names the renderer (llvmpipe here: GL on the CPU)
@@ -85,25 +88,57 @@ void SweepSphere(int64_t n, const Emit& emit) {
   }
 }
 
+// Calls emit(point, colour) for about n points in columns: column c at azimuth 2 pi c / columns,
+// its points from the nadir up to the zenith in steps of the same angle.
+template <typename Emit>
+void SweepColumns(int64_t n, const Emit& emit) {
+  const double step = std::numbers::pi * std::sqrt(2.0 / n);
+  const int columns = static_cast<int>(std::lround(2.0 * std::numbers::pi / step));
+  const int rows = static_cast<int>(std::lround(std::numbers::pi / step));
+  std::vector<double> horizontal(rows), z(rows);
+  for (int r = 0; r < rows; ++r) {
+    const double elevation = -0.5 * std::numbers::pi + std::numbers::pi * (r + 0.5) / rows;
+    horizontal[r] = kRadius * std::cos(elevation);
+    z[r] = kRadius * std::sin(elevation);
+  }
+  for (int c = 0; c < columns; ++c) {
+    const double azimuth = 2.0 * std::numbers::pi * c / columns;
+    const double ca = std::cos(azimuth), sa = std::sin(azimuth);
+    for (int r = 0; r < rows; ++r) {
+      emit(Eigen::Vector3f(static_cast<float>(horizontal[r] * ca),
+                           static_cast<float>(horizontal[r] * sa), static_cast<float>(z[r])),
+           geom::Rgb8{static_cast<uint8_t>(r), static_cast<uint8_t>(c),
+                      static_cast<uint8_t>(r ^ c)});
+    }
+  }
+}
+
+enum class Order { kRings = 0, kColumns = 1 };
+
 struct Scan {
   std::vector<Eigen::Vector3f> points;
   std::vector<geom::Rgb8> colors;
 };
 
-const Scan& SphereScan(int64_t n) {
-  static std::vector<std::pair<int64_t, Scan>> cache;
-  for (const auto& [size, scan] : cache) {
-    if (size == n) return scan;
+const Scan& SphereScan(int64_t n, Order order = Order::kRings) {
+  static std::vector<std::pair<std::pair<int64_t, Order>, Scan>> cache;
+  for (const auto& [key, scan] : cache) {
+    if (key == std::pair(n, order)) return scan;
   }
   cache.clear();  // one scan at a time: the 40M one alone is 600 MB
   Scan scan;
   scan.points.reserve(n + n / 100);
   scan.colors.reserve(n + n / 100);
-  SweepSphere(n, [&](const Eigen::Vector3f& p, const geom::Rgb8& c) {
+  const auto emit = [&](const Eigen::Vector3f& p, const geom::Rgb8& c) {
     scan.points.push_back(p);
     scan.colors.push_back(c);
-  });
-  cache.emplace_back(n, std::move(scan));
+  };
+  if (order == Order::kRings) {
+    SweepSphere(n, emit);
+  } else {
+    SweepColumns(n, emit);
+  }
+  cache.emplace_back(std::pair(n, order), std::move(scan));
   return cache.back().second;
 }
 
@@ -122,7 +157,7 @@ void ReportMemory(benchmark::State& state, int64_t points) {
 }
 
 void BM_CpuSplat20M(benchmark::State& state) {
-  const Scan& scan = SphereScan(20'000'000);
+  const Scan& scan = SphereScan(20'000'000, static_cast<Order>(state.range(1)));
   const std::vector<SplatView> views = CubeMapViews(kFaceSize);
   CpuSplatter splatter(SplatOptions{.threads = static_cast<int>(state.range(0))});
   std::vector<SplatOutput>& outputs = Outputs();
@@ -138,7 +173,10 @@ void BM_CpuSplat20M(benchmark::State& state) {
   state.counters["covered"] = static_cast<double>(summary.covered);
   ReportMemory(state, static_cast<int64_t>(scan.points.size()));
 }
-BENCHMARK(BM_CpuSplat20M)->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_CpuSplat20M)
+    ->ArgsProduct({{1, 0}, {0, 1}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 void BM_GlSplat20M(benchmark::State& state) {
   const GlContext context = state.range(0) == 0 ? GlContext::kOsMesa : GlContext::kEgl;

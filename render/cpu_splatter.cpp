@@ -19,6 +19,9 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
+#if defined(__x86_64__)
+#include <immintrin.h>
+#endif
 
 #include "render/parallel.h"
 
@@ -26,25 +29,25 @@ namespace scanmerge::render {
 
 namespace {
 
-// Tiles of 64 x 16 pixels: a tile's depth, index, colour and mask buffers (13 KB) stay in L1 while
-// its entries are applied, and its rows are whole cache lines of the depth, index and mask images.
+// Tiles of 64 x 32 pixels: a tile's depth, index, colour and mask buffers (26 KB) stay in L1 while
+// its points are applied, and its rows are whole cache lines of every image. Resolving pays for
+// each run, and runs are as many as tile edges crossed: 64 x 16 and 32 x 64 tiles both took about a
+// tenth longer per frame, on rings and on columns alike (bench_splat).
 constexpr int kTileWidthBits = 6;
-constexpr int kTileHeightBits = 4;
+constexpr int kTileHeightBits = 5;
 constexpr int kTileWidth = 1 << kTileWidthBits;
 constexpr int kTileHeight = 1 << kTileHeightBits;
 constexpr int kTilePixels = kTileWidth * kTileHeight;
-constexpr int kPixelBits = kTileWidthBits + kTileHeightBits;
 
-// An entry's low word is (point offset in its sub-chunk << kPixelBits) | pixel in tile, so a
-// sub-chunk has at most 2^22 points.
-constexpr int kOffsetBits = 32 - kPixelBits;
-constexpr int64_t kMaxSubChunk = int64_t{1} << kOffsetBits;
-// At most this many entries per sub-chunk, however many views a point lands in (384 MB); with six
-// faces a sub-chunk is 2^22 points and makes about 50 MB of entries.
-constexpr int64_t kMaxEntriesPerSubChunk = int64_t{1} << 25;
+// A sub-chunk makes at most one run per point and view it lands in; at most this many (384 MB) in
+// the worst order, points at random. Points in scan order make a run per few dozen points.
+constexpr int64_t kMaxRunsPerSubChunk = int64_t{1} << 25;
+constexpr int64_t kMaxSubChunk = int64_t{1} << 22;
 
 // Points per culling block.
 constexpr int kBlock = 64;
+// Projection works on whole groups of lanes, as many as AVX-512 has.
+constexpr int kLaneGroup = 16;
 
 constexpr uint32_t kNoTile = 0xFFFFFFFFu;
 constexpr uint32_t kEmptyDepthBits = 0x7F800000u;  // +inf
@@ -77,7 +80,7 @@ void AllocateImage(Image<T>* image, int width, int height, const T& fill) {
 // 16: the images are written once and read again only after the frame, so they need not go through
 // the cache, nor be read before being written. StreamFence makes such stores visible to other
 // threads.
-void StreamCopy(void* dst, const void* src, size_t n) {
+void StreamCopy16(void* dst, const void* src, size_t n) {
 #if defined(__SSE2__)
   if ((reinterpret_cast<uintptr_t>(dst) | reinterpret_cast<uintptr_t>(src) | n) % 16 == 0) {
     __m128i* d = static_cast<__m128i*>(dst);
@@ -89,6 +92,24 @@ void StreamCopy(void* dst, const void* src, size_t n) {
   std::memcpy(dst, src, n);
 }
 
+// With AVX-512, whole cache lines at once where both ends are 64-byte aligned (a tile's rows are):
+// the frame takes a tenth less time on Zen 5 than with 16-byte stores. Chosen at load time.
+#if defined(__x86_64__) && defined(__linux__)
+__attribute__((target("avx512f"))) void StreamCopy(void* dst, const void* src, size_t n) {
+  if ((reinterpret_cast<uintptr_t>(dst) | reinterpret_cast<uintptr_t>(src) | n) % 64 == 0) {
+    __m512i* d = static_cast<__m512i*>(dst);
+    const __m512i* s = static_cast<const __m512i*>(src);
+    for (size_t i = 0; i < n / 64; ++i) _mm512_stream_si512(d + i, _mm512_load_si512(s + i));
+    return;
+  }
+  StreamCopy16(dst, src, n);
+}
+__attribute__((target("default")))
+#endif
+void StreamCopy(void* dst, const void* src, size_t n) {
+  StreamCopy16(dst, src, n);
+}
+
 void StreamFence() {
 #if defined(__SSE2__)
   _mm_sfence();
@@ -96,7 +117,7 @@ void StreamFence() {
 }
 
 // A growable array of trivially copyable values that leaves new storage uninitialized, so that the
-// binning loop writes each entry once.
+// binning loop writes each run once.
 template <typename T>
 class PodBuffer {
  public:
@@ -211,26 +232,30 @@ Float4 Load4(const float* p) {
 float Min4(Float4 v) { return std::min(std::min(v[0], v[1]), std::min(v[2], v[3])); }
 float Max4(Float4 v) { return std::max(std::max(v[0], v[1]), std::max(v[2], v[3])); }
 
+// The key of a lane that does not land: no tile has it, since sides are at most 2^20 pixels.
+constexpr uint32_t kNoKey = 0xFFFFFFFFu;
+
 // A block's points as projected into one view, lane by lane.
 struct BlockLanes {
-  alignas(64) uint32_t lands[kBlock];      // 1 when the point lands
-  alignas(64) uint32_t tile_xy[kBlock];    // (tile row << 16) | tile column
-  alignas(64) uint32_t entry_low[kBlock];  // offset and pixel in tile
+  alignas(64) uint32_t key[kBlock];    // (tile row << 16) | tile column where it lands, else kNoKey
+  alignas(64) uint32_t pixel[kBlock];  // (row << kTileWidthBits) | column, in its tile
   alignas(64) uint32_t z_bits[kBlock];
 };
 
-// The rule's arithmetic for a block, op for op as SplatProjection::Project, in a loop the compiler
-// vectorizes (shifts and masks only after the float part: SSE2 has no 32-bit multiply). Lanes that
-// do not land get pixel (0, 0), so that every conversion is in range. x86-64 builds get AVX-512
-// (x86-64-v4: 16 lanes, a tenth less CPU per frame on Zen 5) and AVX2 clones besides the SSE2 one,
-// chosen at load time; contraction is off, so no clone fuses a multiply-add and all round alike.
+// The rule's arithmetic for n <= kBlock points, op for op as SplatProjection::Project, in a loop
+// the compiler vectorizes (shifts and masks only after the float part: SSE2 has no 32-bit
+// multiply). Lanes that do not land get pixel (0, 0), so that every conversion is in range. x86-64
+// builds get AVX-512 (x86-64-v4: 16 lanes, a tenth less CPU per frame on Zen 5) and AVX2 clones
+// besides the SSE2 one, chosen at load time; contraction is off, so no clone fuses a multiply-add
+// and every lane, vector or scalar, rounds alike: binning and resolving find the same pixels.
 #pragma GCC push_options
 #pragma GCC optimize("fp-contract=off")
 #if defined(__x86_64__) && defined(__linux__)
 __attribute__((target_clones("arch=x86-64-v4", "avx2", "default")))
 #endif
 void ProjectBlock(const SplatProjection& p, const float* xs, const float* ys, const float* zs,
-                  uint32_t first_offset, BlockLanes* lanes) {
+                  int groups, BlockLanes* lanes) {
+  const int n = groups * kLaneGroup;
   const float r0 = p.rotation[0], r1 = p.rotation[1], r2 = p.rotation[2];
   const float r3 = p.rotation[3], r4 = p.rotation[4], r5 = p.rotation[5];
   const float r6 = p.rotation[6], r7 = p.rotation[7], r8 = p.rotation[8];
@@ -239,7 +264,7 @@ void ProjectBlock(const SplatProjection& p, const float* xs, const float* ys, co
   const float width = static_cast<float>(p.width), height = static_cast<float>(p.height);
   const float last_column = static_cast<float>(p.width - 1);
   const float last_row = static_cast<float>(p.height - 1);
-  for (int i = 0; i < kBlock; ++i) {
+  for (int i = 0; i < n; ++i) {
     const float x = ((r0 * xs[i] + r1 * ys[i]) + r2 * zs[i]) + t0;
     const float y = ((r3 * xs[i] + r4 * ys[i]) + r5 * zs[i]) + t1;
     const float z = ((r6 * xs[i] + r7 * ys[i]) + r8 * zs[i]) + t2;
@@ -252,47 +277,51 @@ void ProjectBlock(const SplatProjection& p, const float* xs, const float* ys, co
         static_cast<int32_t>(lands ? (u < last_column ? u : last_column) : 0.0f));
     const uint32_t py =
         static_cast<uint32_t>(static_cast<int32_t>(lands ? (v < last_row ? v : last_row) : 0.0f));
-    lanes->lands[i] = lands;
-    lanes->tile_xy[i] = ((py >> kTileHeightBits) << 16) | (px >> kTileWidthBits);
-    lanes->entry_low[i] = ((first_offset + static_cast<uint32_t>(i)) << kPixelBits) |
-                          ((py & (kTileHeight - 1)) << kTileWidthBits) | (px & (kTileWidth - 1));
+    lanes->key[i] = lands ? ((py >> kTileHeightBits) << 16) | (px >> kTileWidthBits) : kNoKey;
+    lanes->pixel[i] = ((py & (kTileHeight - 1)) << kTileWidthBits) | (px & (kTileWidth - 1));
     lanes->z_bits[i] = std::bit_cast<uint32_t>(z);
   }
 }
 #pragma GCC pop_options
 
-// What binning records of a landing point. The bits of a positive float order as the float does,
-// so the depth test compares z_bits.
-struct Entry {
-  uint32_t low;  // offset and pixel
-  uint32_t z_bits;
-  uint32_t rgb;  // r | g << 8 | b << 16: the colour travels along, so no colour is looked up later
-};
+// Copies n points into lanes of x, y and z.
+void Gather(const Eigen::Vector3f* points, int n, float* xs, float* ys, float* zs) {
+  for (int i = 0; i < n; ++i) {
+    xs[i] = points[i].x();
+    ys[i] = points[i].y();
+    zs[i] = points[i].z();
+  }
+}
 
+// Consecutive points of a sub-chunk, [begin, end) as offsets from its start, that all land in one
+// tile. Resolving projects them again rather than reading what binning found: the points are read
+// in order either way, and binning then writes 12 bytes per run instead of per point.
 struct Run {
   uint32_t tile;
-  uint32_t begin;  // its entries are [begin, the next run's begin)
+  uint32_t begin;
+  uint32_t end;
 };
 
 // What one thread bins from its share of a sub-chunk. A cache line of its own: the binning loop
-// writes the sizes at every entry, and threads sharing that line would take turns at it.
+// writes the size, and threads sharing that line would take turns at it.
 struct alignas(64) Bins {
-  PodBuffer<Entry> entries;
-  PodBuffer<Run> runs;  // ends with a kNoTile run marking the end of the last
+  PodBuffer<Run> runs;
+  int64_t landed = 0;
 };
 
-// A run's entries, where they lie in their thread's list.
 struct SortedRun {
-  const Entry* first;
-  const Entry* last;
+  uint32_t begin;
+  uint32_t end;
 };
 
-// A tile's buffers while its entries are applied.
+// A tile's buffers while its points are applied.
 struct TileBuffer {
   alignas(64) std::array<uint32_t, kTilePixels> depth_bits;
   alignas(64) std::array<int32_t, kTilePixels> index;
   alignas(64) std::array<geom::Rgb8, kTilePixels> rgb;
   alignas(64) std::array<uint8_t, kTilePixels> mask;
+  alignas(64) float xs[kBlock], ys[kBlock], zs[kBlock];
+  BlockLanes lanes;
 };
 
 }  // namespace
@@ -305,7 +334,7 @@ struct CpuSplatter::Impl {
   std::vector<ViewState> views;
   std::vector<SplatOutput>* outputs = nullptr;
   uint32_t num_tiles = 0;
-  // Per tile: its real pixels once written, -1 while no entry has reached it.
+  // Per tile: its real pixels once written, -1 while no point has reached it.
   std::vector<int32_t> tile_covered;
   SplatSummary summary;
 
@@ -323,30 +352,48 @@ struct CpuSplatter::Impl {
     return lo;
   }
 
-  // Appends the entries and runs of points [begin, end), a whole number of blocks from sub_begin.
-  void Bin(std::span<const Eigen::Vector3f> points, std::span<const geom::Rgb8> colors,
-           int64_t begin, int64_t end, int64_t sub_begin, Bins* out) const;
+  // Appends the runs of points [begin, end) of the sub-chunk, a whole number of blocks from its
+  // start.
+  void Bin(std::span<const Eigen::Vector3f> sub_chunk, int64_t begin, int64_t end, Bins* out) const;
   void SortRuns(int num_bins);
   // Prefetching runs on into the runs of the tiles to come, up to prefetch_end.
-  void Resolve(uint32_t tile, uint32_t prefetch_end, int64_t sub_begin, int64_t first_index,
-               TileBuffer* buffer);
+  void Resolve(uint32_t tile, uint32_t prefetch_end, std::span<const Eigen::Vector3f> sub_chunk,
+               const geom::Rgb8* colors, int32_t index_base, TileBuffer* buffer);
   void WriteEmptyTile(uint32_t tile);
 };
 
-void CpuSplatter::Impl::Bin(std::span<const Eigen::Vector3f> points,
-                            std::span<const geom::Rgb8> colors, int64_t begin, int64_t end,
-                            int64_t sub_begin, Bins* out) const {
+void CpuSplatter::Impl::Bin(std::span<const Eigen::Vector3f> sub_chunk, int64_t begin, int64_t end,
+                            Bins* out) const {
   alignas(64) float xs[kBlock], ys[kBlock], zs[kBlock];
   BlockLanes lanes;
-  // The tile of the last entry, as (view << 32) | tile_xy: a run goes on while this stays.
-  uint64_t current = ~uint64_t{0};
+  // Per view, the run still open at the end of the last block: its key, kNoKey for none, and begin.
+  constexpr size_t kMaxOpen = 8;
+  std::array<std::pair<uint32_t, uint32_t>, kMaxOpen> small_open;
+  std::vector<std::pair<uint32_t, uint32_t>> large_open;
+  std::pair<uint32_t, uint32_t>* open = small_open.data();
+  if (views.size() > kMaxOpen) {
+    large_open.resize(views.size());
+    open = large_open.data();
+  }
+  std::fill_n(open, views.size(), std::pair<uint32_t, uint32_t>{kNoKey, 0});
+  int64_t landed = 0;
+  Run* run = nullptr;
+  // Closes view v's open run at offset `at`.
+  auto close = [&](size_t v, uint32_t at) {
+    const auto [key, run_begin] = open[v];
+    if (key == kNoKey) return;
+    const ViewState& view = views[v];
+    *run++ = {view.first_tile + (key >> 16) * view.tiles_x + (key & 0xFFFFu), run_begin, at};
+    landed += at - run_begin;
+    open[v].first = kNoKey;
+  };
   for (int64_t block = begin; block < end; block += kBlock) {
     const int n = static_cast<int>(std::min<int64_t>(kBlock, end - block));
-    for (int i = 0; i < kBlock; ++i) {
-      const Eigen::Vector3f& p = points[block + (i < n ? i : 0)];
-      xs[i] = p.x();
-      ys[i] = p.y();
-      zs[i] = p.z();
+    Gather(&sub_chunk[block], n, xs, ys, zs);
+    for (int i = n; i < kBlock; ++i) {
+      xs[i] = xs[0];
+      ys[i] = ys[0];
+      zs[i] = zs[0];
     }
     // The bounding box, four lanes at a time (a scalar min does not vectorize: NaN semantics).
     Float4 lo_x = Load4(xs), hi_x = lo_x, lo_y = Load4(ys), hi_y = lo_y, lo_z = Load4(zs),
@@ -369,44 +416,40 @@ void CpuSplatter::Impl::Bin(std::span<const Eigen::Vector3f> points,
     const std::array<float, 3> reach = {std::abs(centre[0]) + half[0],
                                         std::abs(centre[1]) + half[1],
                                         std::abs(centre[2]) + half[2]};
-    out->entries.ReserveExtra(static_cast<size_t>(n) * views.size());
     out->runs.ReserveExtra(static_cast<size_t>(n) * views.size());
-    // Cursors in registers: appending through the buffers' own sizes makes every entry wait for
+    // The cursor in a register: appending through the buffer's own size makes every run wait for
     // the store of the last one.
-    Entry* const entries = out->entries.data();
-    Entry* entry = entries + out->entries.size();
-    Run* run = out->runs.data() + out->runs.size();
-    const uint32_t first_offset = static_cast<uint32_t>(block - sub_begin);
+    run = out->runs.data() + out->runs.size();
+    const uint32_t first_offset = static_cast<uint32_t>(block);
     for (size_t v = 0; v < views.size(); ++v) {
       const ViewState& view = views[v];
-      if (Culled(view, centre, half, reach)) continue;
-      ProjectBlock(view.projection, xs, ys, zs, first_offset, &lanes);
+      if (Culled(view, centre, half, reach)) {
+        close(v, first_offset);
+        continue;
+      }
+      ProjectBlock(view.projection, xs, ys, zs, kBlock / kLaneGroup, &lanes);
       for (int i = 0; i < n; ++i) {
-        if (!lanes.lands[i]) continue;
-        const uint64_t tile_key = (static_cast<uint64_t>(v) << 32) | lanes.tile_xy[i];
-        if (tile_key != current) {
-          current = tile_key;
-          const uint32_t tile = view.first_tile + (lanes.tile_xy[i] >> 16) * view.tiles_x +
-                                (lanes.tile_xy[i] & 0xFFFFu);
-          *run++ = {tile, static_cast<uint32_t>(entry - entries)};
-        }
-        const geom::Rgb8& c = colors[block + i];
-        *entry++ = {lanes.entry_low[i], lanes.z_bits[i],
-                    c[0] | static_cast<uint32_t>(c[1]) << 8 | static_cast<uint32_t>(c[2]) << 16};
+        if (lanes.key[i] == open[v].first) continue;
+        close(v, first_offset + i);
+        open[v] = {lanes.key[i], first_offset + i};
       }
     }
-    out->entries.resize(static_cast<size_t>(entry - entries));
     out->runs.resize(static_cast<size_t>(run - out->runs.data()));
   }
+  run = out->runs.data() + out->runs.size();
+  for (size_t v = 0; v < views.size(); ++v) close(v, static_cast<uint32_t>(end));
+  out->runs.resize(static_cast<size_t>(run - out->runs.data()));
+  out->landed += landed;
 }
 
 void CpuSplatter::Impl::SortRuns(int num_bins) {
   std::fill(tile_run_begin.begin(), tile_run_begin.end(), 0u);
   size_t num_runs = 0;
   for (int t = 0; t < num_bins; ++t) {
-    const PodBuffer<Run>& runs = bins[t].runs;
-    for (size_t k = 0; k + 1 < runs.size(); ++k) ++tile_run_begin[runs[k].tile + 1];
-    num_runs += runs.size() - 1;
+    for (const Run& run : std::span(bins[t].runs.data(), bins[t].runs.size())) {
+      ++tile_run_begin[run.tile + 1];
+    }
+    num_runs += bins[t].runs.size();
   }
   work.clear();
   for (uint32_t tile = 0; tile < num_tiles; ++tile) {
@@ -417,19 +460,17 @@ void CpuSplatter::Impl::SortRuns(int num_bins) {
   SortedRun* sorted = sorted_runs.data();
   // tile_run_begin[tile] walks up to the next tile's begin while filling, and is restored below.
   for (int t = 0; t < num_bins; ++t) {
-    const PodBuffer<Run>& runs = bins[t].runs;
-    const Entry* entries = bins[t].entries.data();
-    for (size_t k = 0; k + 1 < runs.size(); ++k) {
-      sorted[tile_run_begin[runs[k].tile]++] = {entries + runs[k].begin,
-                                                entries + runs[k + 1].begin};
+    for (const Run& run : std::span(bins[t].runs.data(), bins[t].runs.size())) {
+      sorted[tile_run_begin[run.tile]++] = {run.begin, run.end};
     }
   }
   for (uint32_t tile = num_tiles; tile > 0; --tile) tile_run_begin[tile] = tile_run_begin[tile - 1];
   tile_run_begin[0] = 0;
 }
 
-void CpuSplatter::Impl::Resolve(uint32_t tile, uint32_t prefetch_end, int64_t sub_begin,
-                                int64_t first_index, TileBuffer* buffer) {
+void CpuSplatter::Impl::Resolve(uint32_t tile, uint32_t prefetch_end,
+                                std::span<const Eigen::Vector3f> sub_chunk,
+                                const geom::Rgb8* colors, int32_t index_base, TileBuffer* buffer) {
   const size_t v = ViewOfTile(tile);
   const ViewState& view = views[v];
   SplatOutput& output = (*outputs)[v];
@@ -441,14 +482,11 @@ void CpuSplatter::Impl::Resolve(uint32_t tile, uint32_t prefetch_end, int64_t su
   uint32_t* depth_bits = buffer->depth_bits.data();
   int32_t* index = buffer->index.data();
   geom::Rgb8* rgb = buffer->rgb.data();
-
   uint8_t* mask = buffer->mask.data();
   // Pixels outside a partial tile stay empty and are never written out.
   std::fill_n(depth_bits, kTilePixels, kEmptyDepthBits);
   std::memset(index, 0xFF, kTilePixels * sizeof(int32_t));  // -1
   std::memset(rgb, 0, kTilePixels * sizeof(geom::Rgb8));
-  std::memset(mask, 0, kTilePixels);
-  int32_t covered = 0;
   if (tile_covered[tile] >= 0) {
     for (int y = 0; y < ny; ++y) {
       const size_t row = static_cast<size_t>(y0 + y) * output.depth.width + x0;
@@ -456,40 +494,55 @@ void CpuSplatter::Impl::Resolve(uint32_t tile, uint32_t prefetch_end, int64_t su
       std::memcpy(depth_bits + i, &output.depth.pixels[row], nx * sizeof(float));
       std::memcpy(index + i, &output.index.pixels[row], nx * sizeof(int32_t));
       std::memcpy(rgb + i, &output.rgb.pixels[row], nx * sizeof(geom::Rgb8));
-      std::memcpy(mask + i, &output.mask.pixels[row], nx);
     }
-    covered = tile_covered[tile];
   }
 
-  // The runs of a tile lie far apart in the threads' lists: fetch them some runs ahead, enough to
-  // cover the latency of main memory.
+  // The runs of a tile lie far apart in the scan: fetch their points and colours some runs ahead,
+  // enough to cover the latency of main memory.
   constexpr uint32_t kPrefetchRuns = 8, kMaxLines = 8;
   const SortedRun* runs = sorted_runs.data();
   const uint32_t run_begin = tile_run_begin[tile], run_end = tile_run_begin[tile + 1];
-  const int32_t index_base = static_cast<int32_t>(first_index + sub_begin);
+  BlockLanes& lanes = buffer->lanes;
   for (uint32_t q = run_begin; q < run_end; ++q) {
     if (q + kPrefetchRuns < prefetch_end) {
-      const char* first = reinterpret_cast<const char*>(runs[q + kPrefetchRuns].first);
-      const char* last = std::min(reinterpret_cast<const char*>(runs[q + kPrefetchRuns].last),
+      const SortedRun& ahead = runs[q + kPrefetchRuns];
+      const char* first = reinterpret_cast<const char*>(&sub_chunk[ahead.begin]);
+      const char* last = std::min(reinterpret_cast<const char*>(sub_chunk.data() + ahead.end),
                                   first + 64 * kMaxLines);
       for (const char* line = first; line < last; line += 64) __builtin_prefetch(line);
+      __builtin_prefetch(colors + ahead.begin);
+      __builtin_prefetch(colors + ahead.end - 1);
     }
-    for (const Entry* e = runs[q].first; e < runs[q].last; ++e) {
-      const uint32_t pixel = e->low & (kTilePixels - 1);
-      const uint32_t offset = e->low >> kPixelBits;
-      const uint32_t z_bits = e->z_bits;
-      const int32_t point = index_base + static_cast<int32_t>(offset);
-      if (z_bits < depth_bits[pixel] || (z_bits == depth_bits[pixel] && point < index[pixel])) {
-        covered += 1 - mask[pixel];
-        mask[pixel] = 1;
-        depth_bits[pixel] = z_bits;
-        index[pixel] = point;
-        rgb[pixel] = {static_cast<uint8_t>(e->rgb), static_cast<uint8_t>(e->rgb >> 8),
-                      static_cast<uint8_t>(e->rgb >> 16)};
+    for (uint32_t first = runs[q].begin; first < runs[q].end; first += kBlock) {
+      const int n = static_cast<int>(std::min<uint32_t>(kBlock, runs[q].end - first));
+      Gather(&sub_chunk[first], n, buffer->xs, buffer->ys, buffer->zs);
+      for (int i = n; i < ((n + kLaneGroup - 1) & ~(kLaneGroup - 1)); ++i) {
+        buffer->xs[i] = buffer->xs[0];
+        buffer->ys[i] = buffer->ys[0];
+        buffer->zs[i] = buffer->zs[0];
+      }
+      ProjectBlock(view.projection, buffer->xs, buffer->ys, buffer->zs,
+                   (n + kLaneGroup - 1) / kLaneGroup, &lanes);
+      const int32_t first_point = index_base + static_cast<int32_t>(first);
+      for (int i = 0; i < n; ++i) {
+        const uint32_t pixel = lanes.pixel[i];
+        const uint32_t z_bits = lanes.z_bits[i];
+        const int32_t point = first_point + i;
+        if (z_bits < depth_bits[pixel] || (z_bits == depth_bits[pixel] && point < index[pixel])) {
+          depth_bits[pixel] = z_bits;
+          index[pixel] = point;
+          rgb[pixel] = colors[first + i];
+        }
       }
     }
   }
 
+  // The mask and the count of real pixels follow from the index, out of the loop above.
+  int32_t covered = 0;
+  for (int i = 0; i < kTilePixels; ++i) {
+    mask[i] = index[i] >= 0;
+    covered += mask[i];
+  }
   for (int y = 0; y < ny; ++y) {
     const size_t row = static_cast<size_t>(y0 + y) * output.depth.width + x0;
     const int i = y * kTileWidth;
@@ -578,32 +631,31 @@ void CpuSplatter::Add(std::span<const Eigen::Vector3f> points_in_scan,
   if (n == 0 || impl.views.empty()) return;
 
   const int64_t sub_chunk = std::clamp<int64_t>(
-      kMaxEntriesPerSubChunk / static_cast<int64_t>(impl.views.size()), kBlock, kMaxSubChunk);
+      kMaxRunsPerSubChunk / static_cast<int64_t>(impl.views.size()), kBlock, kMaxSubChunk);
   std::vector<TileBuffer> buffers(impl.threads);
   for (int64_t sub_begin = 0; sub_begin < n; sub_begin += sub_chunk) {
     const int64_t sub_end = std::min(n, sub_begin + sub_chunk);
     const int64_t num_blocks = (sub_end - sub_begin + kBlock - 1) / kBlock;
     const int num_bins = static_cast<int>(std::min<int64_t>(impl.threads, num_blocks));
+    const std::span<const Eigen::Vector3f> sub_points =
+        points_in_scan.subspan(sub_begin, sub_end - sub_begin);
+    const int32_t index_base = static_cast<int32_t>(first_index + sub_begin);
     // Threads take blocks as they come, whole blocks from sub_begin, so that blocks and their
     // culling do not depend on the threads; a thread held up elsewhere holds no one up.
     constexpr int64_t kBlocksPerGrab = 256;
     std::atomic<int64_t> next_block{0};
     RunThreads(num_bins, [&](int t) {
       Bins& bins = impl.bins[t];
-      bins.entries.clear();
       bins.runs.clear();
+      bins.landed = 0;
       for (int64_t block = next_block.fetch_add(kBlocksPerGrab); block < num_blocks;
            block = next_block.fetch_add(kBlocksPerGrab)) {
-        const int64_t begin = sub_begin + block * kBlock;
-        impl.Bin(points_in_scan, colors, begin, std::min(sub_end, begin + kBlocksPerGrab * kBlock),
-                 sub_begin, &bins);
+        const int64_t begin = block * kBlock;
+        impl.Bin(sub_points, begin, std::min(sub_end - sub_begin, begin + kBlocksPerGrab * kBlock),
+                 &bins);
       }
-      bins.runs.ReserveExtra(1);
-      bins.runs.PushBack({kNoTile, static_cast<uint32_t>(bins.entries.size())});
     });
-    for (int t = 0; t < num_bins; ++t) {
-      impl.summary.landed += static_cast<int64_t>(impl.bins[t].entries.size());
-    }
+    for (int t = 0; t < num_bins; ++t) impl.summary.landed += impl.bins[t].landed;
     impl.SortRuns(num_bins);
 
     // Threads take runs of consecutive tiles, whose runs lie together in sorted_runs, so that
@@ -617,7 +669,8 @@ void CpuSplatter::Add(std::span<const Eigen::Vector3f> points_in_scan,
         const size_t end = std::min(impl.work.size(), begin + kTilesPerGrab);
         const uint32_t prefetch_end = impl.tile_run_begin[impl.work[end - 1] + 1];
         for (size_t i = begin; i < end; ++i) {
-          impl.Resolve(impl.work[i], prefetch_end, sub_begin, first_index, &buffers[t]);
+          impl.Resolve(impl.work[i], prefetch_end, sub_points, colors.data() + sub_begin,
+                       index_base, &buffers[t]);
         }
       }
       StreamFence();

@@ -6,22 +6,29 @@
 //  1. Binning, blocks of points taken by the threads as they come: per block of 64 consecutive
 //     points, views whose frustum misses the block's bounding box are skipped (points in scan order
 //     are close together, so a block lands in one or two views, not all six faces); the others get
-//     the block projected (vectorized, with an AVX2 clone on x86-64) and every landing point
-//     appended as a 12-byte entry (z, point, pixel, colour) to the thread's list, in runs of
-//     consecutive entries that fall in the same 64 x 16 pixel tile.
+//     the block projected (vectorized, with AVX-512 and AVX2 clones on x86-64), and each maximal
+//     range of consecutive points that all land in the same 64 x 32 pixel tile is appended to the
+//     thread's list as a 12-byte run (tile, first, last). Nothing is written per point.
 //  2. The runs of all threads are counting-sorted by tile.
 //  3. Resolving, the tiles taken by the threads as they come: a thread owns whole tiles, so it
-//     applies the depth test to a tile's entries in a buffer that stays in L1, then streams the
-//     tile's rows to the images (non-temporal stores: they are not read again soon). A tile an
-//     earlier sub-chunk or Add already wrote is read back first.
+//     projects the points of a tile's runs again (the same arithmetic, the same pixels), applies
+//     the depth test in a buffer that stays in L1, then streams the tile's rows to the images
+//     (non-temporal stores: they are not read again soon). A tile an earlier sub-chunk or Add
+//     already wrote is read back first.
 // Finish writes the sentinels into the tiles no point reached. The z test keeps the smallest
 // (z, index) pair, which no order of arrival changes, so the images are the same at any thread
 // count and for any chunking.
 //
-// Memory beyond the images: 12 bytes per landing point of one sub-chunk (the entries, about 50 MB
-// for six faces) and 24 bytes per run, whatever the scan's size. The image buffers of the previous
-// frame are reused when the sizes fit; new ones are allocated with transparent huge pages advised
-// (Linux), since first touching a gigabyte page by page costs more than splatting into it.
+// Projecting twice is cheaper than remembering: binning once wrote a 12-byte entry per landing
+// point for resolving to read back, and the frame took a sixth to a fifth longer (bench_splat, 2
+// threads).
+//
+// Memory beyond the images: 12 bytes per run of one sub-chunk, whatever the scan's size: one run
+// per 15 to 18 points in scan order (under a byte a point, bench_splat's rings and columns), at
+// worst one per point and view it lands in.
+// The image buffers of the previous frame are reused when the sizes fit; new ones are allocated
+// with transparent huge pages advised (Linux), since first touching a gigabyte page by page costs
+// more than splatting into it.
 #pragma once
 
 #include <memory>
@@ -43,7 +50,7 @@ class CpuSplatter : public Splatter {
   CpuSplatter(const CpuSplatter&) = delete;
   CpuSplatter& operator=(const CpuSplatter&) = delete;
 
-  // Also throws std::invalid_argument when the views hold more than 2^32 - 2 tiles of 64 x 16.
+  // Also throws std::invalid_argument when the views hold more than 2^32 - 2 tiles of 64 x 32.
   void Begin(std::span<const SplatView> views, std::vector<SplatOutput>* outputs) override;
   void Add(std::span<const Eigen::Vector3f> points_in_scan, std::span<const geom::Rgb8> colors,
            int64_t first_index) override;
