@@ -229,8 +229,6 @@ Float4 Load4(const float* p) {
   std::memcpy(&v, p, sizeof(v));
   return v;
 }
-float Min4(Float4 v) { return std::min(std::min(v[0], v[1]), std::min(v[2], v[3])); }
-float Max4(Float4 v) { return std::max(std::max(v[0], v[1]), std::max(v[2], v[3])); }
 
 // The key of a lane that does not land: no tile has it, since sides are at most 2^20 pixels.
 constexpr uint32_t kNoKey = 0xFFFFFFFFu;
@@ -240,22 +238,26 @@ struct BlockLanes {
   alignas(64) uint32_t key[kBlock];    // (tile row << 16) | tile column where it lands, else kNoKey
   alignas(64) uint32_t pixel[kBlock];  // (row << kTileWidthBits) | column, in its tile
   alignas(64) uint32_t z_bits[kBlock];
+  alignas(
+      64) uint8_t change[kBlock];  // 1 where the key differs from the lane before's (not lane 0)
 };
 
-// The rule's arithmetic for n <= kBlock points, op for op as SplatProjection::Project, in a loop
-// the compiler vectorizes (shifts and masks only after the float part: SSE2 has no 32-bit
-// multiply). Lanes that do not land get pixel (0, 0), so that every conversion is in range. x86-64
-// builds get AVX-512 (x86-64-v4: 16 lanes, a tenth less CPU per frame on Zen 5) and AVX2 clones
-// besides the SSE2 one, chosen at load time; contraction is off, so no clone fuses a multiply-add
-// and every lane, vector or scalar, rounds alike: binning and resolving find the same pixels.
+// The rule's arithmetic for groups * kLaneGroup <= kBlock packed points, op for op as
+// SplatProjection::Project, in a loop the compiler vectorizes, deinterleaving x, y and z itself
+// (shifts and masks only after the float part: SSE2 has no 32-bit multiply). Lanes that do not land
+// get pixel (0, 0), so that every conversion is in range. x86-64 builds get AVX-512 (x86-64-v4: 16
+// lanes, a tenth less CPU per frame on Zen 5) and AVX2 clones besides the SSE2 one, chosen at load
+// time; contraction is off, so no clone fuses a multiply-add and every lane, vector or scalar,
+// rounds alike: binning and resolving find the same pixels.
 #pragma GCC push_options
 #pragma GCC optimize("fp-contract=off")
 #if defined(__x86_64__) && defined(__linux__)
 __attribute__((target_clones("arch=x86-64-v4", "avx2", "default")))
 #endif
-void ProjectBlock(const SplatProjection& p, const float* xs, const float* ys, const float* zs,
-                  int groups, BlockLanes* lanes) {
+void ProjectBlock(const SplatProjection& p, const Eigen::Vector3f* points, int groups,
+                  BlockLanes* lanes) {
   const int n = groups * kLaneGroup;
+  const float* xyz = points->data();
   const float r0 = p.rotation[0], r1 = p.rotation[1], r2 = p.rotation[2];
   const float r3 = p.rotation[3], r4 = p.rotation[4], r5 = p.rotation[5];
   const float r6 = p.rotation[6], r7 = p.rotation[7], r8 = p.rotation[8];
@@ -265,9 +267,10 @@ void ProjectBlock(const SplatProjection& p, const float* xs, const float* ys, co
   const float last_column = static_cast<float>(p.width - 1);
   const float last_row = static_cast<float>(p.height - 1);
   for (int i = 0; i < n; ++i) {
-    const float x = ((r0 * xs[i] + r1 * ys[i]) + r2 * zs[i]) + t0;
-    const float y = ((r3 * xs[i] + r4 * ys[i]) + r5 * zs[i]) + t1;
-    const float z = ((r6 * xs[i] + r7 * ys[i]) + r8 * zs[i]) + t2;
+    const float sx = xyz[3 * i], sy = xyz[3 * i + 1], sz = xyz[3 * i + 2];
+    const float x = ((r0 * sx + r1 * sy) + r2 * sz) + t0;
+    const float y = ((r3 * sx + r4 * sy) + r5 * sz) + t1;
+    const float z = ((r6 * sx + r7 * sy) + r8 * sz) + t2;
     const float u = fx * (x / z) + cx;
     const float v = fy * (y / z) + cy;
     const bool lands =
@@ -281,15 +284,51 @@ void ProjectBlock(const SplatProjection& p, const float* xs, const float* ys, co
     lanes->pixel[i] = ((py & (kTileHeight - 1)) << kTileWidthBits) | (px & (kTileWidth - 1));
     lanes->z_bits[i] = std::bit_cast<uint32_t>(z);
   }
+  for (int i = 1; i < n; ++i) lanes->change[i] = lanes->key[i] != lanes->key[i - 1];
 }
 #pragma GCC pop_options
 
-// Copies n points into lanes of x, y and z.
-void Gather(const Eigen::Vector3f* points, int n, float* xs, float* ys, float* zs) {
-  for (int i = 0; i < n; ++i) {
-    xs[i] = points[i].x();
-    ys[i] = points[i].y();
-    zs[i] = points[i].z();
+static_assert(sizeof(Eigen::Vector3f) == 3 * sizeof(float), "points are read as packed floats");
+
+// The points [first, first + n) of a sub-chunk, where projecting `groups` groups of lanes from them
+// stays within it; else a copy in `padded`, the lanes past n repeating the first point.
+const Eigen::Vector3f* LanePoints(std::span<const Eigen::Vector3f> sub_chunk, size_t first, int n,
+                                  int groups, Eigen::Vector3f* padded) {
+  if (first + static_cast<size_t>(groups) * kLaneGroup <= sub_chunk.size()) {
+    return &sub_chunk[first];
+  }
+  std::copy_n(&sub_chunk[first], n, padded);
+  std::fill(padded + n, padded + groups * kLaneGroup, sub_chunk[first]);
+  return padded;
+}
+
+// The lowest and highest x, y and z of kBlock points, four floats at a time over the packed
+// coordinates (a scalar min does not vectorize: NaN semantics). Lane j of the k-th of three
+// accumulators holds coordinate (4 k + j) % 3.
+void BlockBounds(const Eigen::Vector3f* points, std::array<float, 3>* lo,
+                 std::array<float, 3>* hi) {
+  static_assert(kBlock % 4 == 0);
+  const float* xyz = points->data();
+  std::array<Float4, 3> low = {Load4(xyz), Load4(xyz + 4), Load4(xyz + 8)}, high = low;
+  for (int i = 12; i < 3 * kBlock; i += 12) {
+    for (int k = 0; k < 3; ++k) {
+      const Float4 v = Load4(xyz + i + 4 * k);
+      low[k] = v < low[k] ? v : low[k];
+      high[k] = v > high[k] ? v : high[k];
+    }
+  }
+  for (int c = 0; c < 3; ++c) {
+    // Coordinate c sits in lanes j of accumulator k where (4 k + j) % 3 == c.
+    float l = std::numeric_limits<float>::infinity(), h = -l;
+    for (int k = 0; k < 3; ++k) {
+      for (int j = 0; j < 4; ++j) {
+        if ((4 * k + j) % 3 != c) continue;
+        l = std::min(l, low[k][j]);
+        h = std::max(h, high[k][j]);
+      }
+    }
+    (*lo)[c] = l;
+    (*hi)[c] = h;
   }
 }
 
@@ -320,7 +359,7 @@ struct TileBuffer {
   alignas(64) std::array<int32_t, kTilePixels> index;
   alignas(64) std::array<geom::Rgb8, kTilePixels> rgb;
   alignas(64) std::array<uint8_t, kTilePixels> mask;
-  alignas(64) float xs[kBlock], ys[kBlock], zs[kBlock];
+  Eigen::Vector3f padded[kBlock];
   BlockLanes lanes;
 };
 
@@ -364,7 +403,7 @@ struct CpuSplatter::Impl {
 
 void CpuSplatter::Impl::Bin(std::span<const Eigen::Vector3f> sub_chunk, int64_t begin, int64_t end,
                             Bins* out) const {
-  alignas(64) float xs[kBlock], ys[kBlock], zs[kBlock];
+  Eigen::Vector3f padded[kBlock];
   BlockLanes lanes;
   // Per view, the run still open at the end of the last block: its key, kNoKey for none, and begin.
   constexpr size_t kMaxOpen = 8;
@@ -389,26 +428,10 @@ void CpuSplatter::Impl::Bin(std::span<const Eigen::Vector3f> sub_chunk, int64_t 
   };
   for (int64_t block = begin; block < end; block += kBlock) {
     const int n = static_cast<int>(std::min<int64_t>(kBlock, end - block));
-    Gather(&sub_chunk[block], n, xs, ys, zs);
-    for (int i = n; i < kBlock; ++i) {
-      xs[i] = xs[0];
-      ys[i] = ys[0];
-      zs[i] = zs[0];
-    }
-    // The bounding box, four lanes at a time (a scalar min does not vectorize: NaN semantics).
-    Float4 lo_x = Load4(xs), hi_x = lo_x, lo_y = Load4(ys), hi_y = lo_y, lo_z = Load4(zs),
-           hi_z = lo_z;
-    for (int i = 4; i < kBlock; i += 4) {
-      const Float4 x = Load4(xs + i), y = Load4(ys + i), z = Load4(zs + i);
-      lo_x = x < lo_x ? x : lo_x;
-      hi_x = x > hi_x ? x : hi_x;
-      lo_y = y < lo_y ? y : lo_y;
-      hi_y = y > hi_y ? y : hi_y;
-      lo_z = z < lo_z ? z : lo_z;
-      hi_z = z > hi_z ? z : hi_z;
-    }
-    const std::array<float, 3> lo = {Min4(lo_x), Min4(lo_y), Min4(lo_z)};
-    const std::array<float, 3> hi = {Max4(hi_x), Max4(hi_y), Max4(hi_z)};
+    const Eigen::Vector3f* points =
+        LanePoints(sub_chunk, static_cast<size_t>(block), n, kBlock / kLaneGroup, padded);
+    std::array<float, 3> lo, hi;
+    BlockBounds(points, &lo, &hi);
     const std::array<float, 3> centre = {0.5f * (lo[0] + hi[0]), 0.5f * (lo[1] + hi[1]),
                                          0.5f * (lo[2] + hi[2])};
     const std::array<float, 3> half = {0.5f * (hi[0] - lo[0]), 0.5f * (hi[1] - lo[1]),
@@ -427,11 +450,19 @@ void CpuSplatter::Impl::Bin(std::span<const Eigen::Vector3f> sub_chunk, int64_t 
         close(v, first_offset);
         continue;
       }
-      ProjectBlock(view.projection, xs, ys, zs, kBlock / kLaneGroup, &lanes);
-      for (int i = 0; i < n; ++i) {
-        if (lanes.key[i] == open[v].first) continue;
-        close(v, first_offset + i);
-        open[v] = {lanes.key[i], first_offset + i};
+      ProjectBlock(view.projection, points, kBlock / kLaneGroup, &lanes);
+      lanes.change[0] = lanes.key[0] != open[v].first;
+      std::fill(lanes.change + n, lanes.change + kBlock, uint8_t{0});
+      // Runs change a few times a block: find them eight lanes at a time.
+      for (int w = 0; w < kBlock; w += 8) {
+        uint64_t word;
+        std::memcpy(&word, lanes.change + w, sizeof(word));
+        if constexpr (std::endian::native == std::endian::big) word = __builtin_bswap64(word);
+        for (; word != 0; word &= word - 1) {
+          const int i = w + std::countr_zero(word) / 8;
+          close(v, first_offset + i);
+          open[v] = {lanes.key[i], first_offset + i};
+        }
       }
     }
     out->runs.resize(static_cast<size_t>(run - out->runs.data()));
@@ -515,14 +546,9 @@ void CpuSplatter::Impl::Resolve(uint32_t tile, uint32_t prefetch_end,
     }
     for (uint32_t first = runs[q].begin; first < runs[q].end; first += kBlock) {
       const int n = static_cast<int>(std::min<uint32_t>(kBlock, runs[q].end - first));
-      Gather(&sub_chunk[first], n, buffer->xs, buffer->ys, buffer->zs);
-      for (int i = n; i < ((n + kLaneGroup - 1) & ~(kLaneGroup - 1)); ++i) {
-        buffer->xs[i] = buffer->xs[0];
-        buffer->ys[i] = buffer->ys[0];
-        buffer->zs[i] = buffer->zs[0];
-      }
-      ProjectBlock(view.projection, buffer->xs, buffer->ys, buffer->zs,
-                   (n + kLaneGroup - 1) / kLaneGroup, &lanes);
+      const int groups = (n + kLaneGroup - 1) / kLaneGroup;
+      ProjectBlock(view.projection, LanePoints(sub_chunk, first, n, groups, buffer->padded), groups,
+                   &lanes);
       const int32_t first_point = index_base + static_cast<int32_t>(first);
       for (int i = 0; i < n; ++i) {
         const uint32_t pixel = lanes.pixel[i];
