@@ -39,10 +39,11 @@ constexpr int kTileWidth = 1 << kTileWidthBits;
 constexpr int kTileHeight = 1 << kTileHeightBits;
 constexpr int kTilePixels = kTileWidth * kTileHeight;
 
-// A sub-chunk makes at most one run per point and view it lands in; at most this many (384 MB) in
-// the worst order, points at random. Points in scan order make a run per few dozen points.
-constexpr int64_t kMaxRunsPerSubChunk = int64_t{1} << 25;
-constexpr int64_t kMaxSubChunk = int64_t{1} << 22;
+// A sub-chunk is at most 2^24 points, so that offsets in it fit 32 bits with room to spare, and
+// ends early once its runs pass 2^22 (80 MB, binned and sorted): points at random make a run per
+// point and view they land in, points in scan order one per 15 to 18.
+constexpr int64_t kMaxSubChunk = int64_t{1} << 24;
+constexpr int64_t kMaxRunsPerSubChunk = int64_t{1} << 22;
 
 // Points per culling block.
 constexpr int kBlock = 64;
@@ -656,31 +657,34 @@ void CpuSplatter::Add(std::span<const Eigen::Vector3f> points_in_scan,
   impl.summary.points += n;
   if (n == 0 || impl.views.empty()) return;
 
-  const int64_t sub_chunk = std::clamp<int64_t>(
-      kMaxRunsPerSubChunk / static_cast<int64_t>(impl.views.size()), kBlock, kMaxSubChunk);
   std::vector<TileBuffer> buffers(impl.threads);
-  for (int64_t sub_begin = 0; sub_begin < n; sub_begin += sub_chunk) {
-    const int64_t sub_end = std::min(n, sub_begin + sub_chunk);
-    const int64_t num_blocks = (sub_end - sub_begin + kBlock - 1) / kBlock;
+  for (int64_t sub_begin = 0; sub_begin < n;) {
+    const int64_t most = std::min(n - sub_begin, kMaxSubChunk);
+    const int64_t num_blocks = (most + kBlock - 1) / kBlock;
     const int num_bins = static_cast<int>(std::min<int64_t>(impl.threads, num_blocks));
-    const std::span<const Eigen::Vector3f> sub_points =
-        points_in_scan.subspan(sub_begin, sub_end - sub_begin);
+    const std::span<const Eigen::Vector3f> sub_points = points_in_scan.subspan(sub_begin, most);
     const int32_t index_base = static_cast<int32_t>(first_index + sub_begin);
     // Threads take blocks as they come, whole blocks from sub_begin, so that blocks and their
-    // culling do not depend on the threads; a thread held up elsewhere holds no one up.
+    // culling do not depend on the threads; a thread held up elsewhere holds no one up. None takes
+    // more once the runs reach their budget: the sub-chunk is then the blocks taken so far.
     constexpr int64_t kBlocksPerGrab = 256;
     std::atomic<int64_t> next_block{0};
+    std::atomic<int64_t> num_runs{0};
     RunThreads(num_bins, [&](int t) {
       Bins& bins = impl.bins[t];
       bins.runs.clear();
       bins.landed = 0;
-      for (int64_t block = next_block.fetch_add(kBlocksPerGrab); block < num_blocks;
-           block = next_block.fetch_add(kBlocksPerGrab)) {
+      while (num_runs.load(std::memory_order_relaxed) < kMaxRunsPerSubChunk) {
+        const int64_t block = next_block.fetch_add(kBlocksPerGrab);
+        if (block >= num_blocks) break;
+        const size_t before = bins.runs.size();
         const int64_t begin = block * kBlock;
-        impl.Bin(sub_points, begin, std::min(sub_end - sub_begin, begin + kBlocksPerGrab * kBlock),
-                 &bins);
+        impl.Bin(sub_points, begin, std::min(most, begin + kBlocksPerGrab * kBlock), &bins);
+        num_runs.fetch_add(static_cast<int64_t>(bins.runs.size() - before),
+                           std::memory_order_relaxed);
       }
     });
+    const int64_t sub_size = std::min(most, next_block.load() * kBlock);
     for (int t = 0; t < num_bins; ++t) impl.summary.landed += impl.bins[t].landed;
     impl.SortRuns(num_bins);
 
@@ -701,6 +705,7 @@ void CpuSplatter::Add(std::span<const Eigen::Vector3f> points_in_scan,
       }
       StreamFence();
     });
+    sub_begin += sub_size;
   }
 }
 

@@ -2,7 +2,8 @@
 // atomics per point, and streaming: the z-buffer lives in the output images themselves and the
 // points of a chunk are needed only during its Add.
 //
-// How. Each Add works through its points in sub-chunks of up to 4M points, in three steps:
+// How. Each Add works through its points in sub-chunks of up to 16M points, ended early once their
+// runs (below) pass 4M, in three steps:
 //  1. Binning, blocks of points taken by the threads as they come: per block of 64 consecutive
 //     points, views whose frustum misses the block's bounding box are skipped (points in scan order
 //     are close together, so a block lands in one or two views, not all six faces); the others get
@@ -23,9 +24,10 @@
 // point for resolving to read back, and the frame took a sixth to a fifth longer (bench_splat, 2
 // threads).
 //
-// Memory beyond the images: 12 bytes per run of one sub-chunk, whatever the scan's size: one run
-// per 15 to 18 points in scan order (under a byte a point, bench_splat's rings and columns), at
-// worst one per point and view it lands in.
+// Memory beyond the images: 20 bytes per run of one sub-chunk (12 as binned, 8 sorted), whatever
+// the scan's size, so at most about 80 MB: one run per 15 to 18 points in scan order (about a byte
+// a point, bench_splat's rings and columns), at worst one per point and view it lands in.
+// Sub-chunks of 4M points took a twentieth longer per frame than of 16M: more tiles are read back.
 // The image buffers of the previous frame are reused when the sizes fit; new ones are allocated
 // with transparent huge pages advised (Linux), since first touching a gigabyte page by page costs
 // more than splatting into it.

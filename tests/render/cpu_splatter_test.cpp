@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <limits>
 #include <numbers>
+#include <numeric>
 #include <random>
 #include <stdexcept>
 #include <vector>
@@ -257,18 +258,23 @@ TEST(CpuSplatterTest, SameImagesAtAnyThreadCount) {
 }
 
 TEST(CpuSplatterTest, ManyViewsSplitAChunkIntoSubChunks) {
-  // 128 views make sub-chunks of 2^25 / 128 = 262144 points: this chunk takes three, and tiles
-  // filled by one are read back by the next.
+  // Points at random make a run per point and view they land in, here about two of these 16 views
+  // of 53 degrees: 5M runs from 2.5M points, over the 2^22 a sub-chunk may have. The chunk takes
+  // two, and tiles filled by the first are read back by the second.
   std::vector<SplatView> views;
-  for (int i = 0; i < 128; ++i) {
+  for (int i = 0; i < 16; ++i) {
     const Eigen::Quaterniond turn(
-        Eigen::AngleAxisd(2.0 * std::numbers::pi * i / 128, Eigen::Vector3d::UnitY()));
-    views.push_back(PinholeView(8, 8, 40.0, geom::Rigid3(turn, Eigen::Vector3d::Zero())));
+        Eigen::AngleAxisd(2.0 * std::numbers::pi * i / 16, Eigen::Vector3d::UnitY()));
+    views.push_back(PinholeView(8, 8, 8.0, geom::Rigid3(turn, Eigen::Vector3d::Zero())));
   }
-  Cloud cloud;
+  constexpr int kPoints = 2'500'000;
+  std::vector<int> order(kPoints);
+  std::iota(order.begin(), order.end(), 0);
   std::mt19937 random(4);
+  std::shuffle(order.begin(), order.end(), random);
   std::uniform_real_distribution<float> uniform(-1.0f, 1.0f);
-  for (int i = 0; i < 600000; ++i) {
+  Cloud cloud;
+  for (int i : order) {
     const float angle = 2.0f * std::numbers::pi_v<float> * (i % 1000) / 1000.0f;
     cloud.Add(Eigen::Vector3f(5 * std::sin(angle), 0.3f * uniform(random), 5 * std::cos(angle)) *
                   (1.0f + 0.1f * uniform(random)),
@@ -276,7 +282,8 @@ TEST(CpuSplatterTest, ManyViewsSplitAChunkIntoSubChunks) {
   }
   CpuSplatter splatter(SplatOptions{.threads = 2});
   std::vector<SplatOutput> outputs;
-  splatter.Render(cloud.points, cloud.colors, views, &outputs);
+  const SplatSummary summary = splatter.Render(cloud.points, cloud.colors, views, &outputs);
+  EXPECT_GT(summary.landed, int64_t{1} << 22);
   ExpectSame(outputs, Reference(cloud, views));
 }
 
