@@ -31,8 +31,8 @@ namespace {
 
 // Tiles of 64 x 32 pixels: a tile's depth, index, colour and mask buffers (26 KB) stay in L1 while
 // its points are applied, and its rows are whole cache lines of every image. Resolving pays for
-// each run, and runs are as many as tile edges crossed: 64 x 16 and 32 x 64 tiles both took about a
-// tenth longer per frame, on rings and on columns alike (bench_splat).
+// each run, and runs are as many as tile edges crossed: 64 x 16 and 32 x 64 tiles took a tenth to a
+// fifth longer per frame, on rings and on columns alike (bench_splat).
 constexpr int kTileWidthBits = 6;
 constexpr int kTileHeightBits = 5;
 constexpr int kTileWidth = 1 << kTileWidthBits;
@@ -40,15 +40,15 @@ constexpr int kTileHeight = 1 << kTileHeightBits;
 constexpr int kTilePixels = kTileWidth * kTileHeight;
 
 // A sub-chunk is at most 2^24 points, so that offsets in it fit 32 bits with room to spare, and
-// ends early once its runs pass 2^22 (80 MB, binned and sorted): points at random make a run per
-// point and view they land in, points in scan order one per 15 to 18.
+// ends early once its entries pass 2^23 or its runs 2^21 (64 MB each, binned and sorted): points
+// land about once each, and in scan order make a run per 15 to 18; at random, one per point and
+// view.
 constexpr int64_t kMaxSubChunk = int64_t{1} << 24;
-constexpr int64_t kMaxRunsPerSubChunk = int64_t{1} << 22;
+constexpr int64_t kMaxEntriesPerSubChunk = int64_t{1} << 23;
+constexpr int64_t kMaxRunsPerSubChunk = int64_t{1} << 21;
 
 // Points per culling block.
 constexpr int kBlock = 64;
-// Projection works on whole groups of lanes, as many as AVX-512 has.
-constexpr int kLaneGroup = 16;
 
 constexpr uint32_t kNoTile = 0xFFFFFFFFu;
 constexpr uint32_t kEmptyDepthBits = 0x7F800000u;  // +inf
@@ -237,27 +237,23 @@ constexpr uint32_t kNoKey = 0xFFFFFFFFu;
 // A block's points as projected into one view, lane by lane.
 struct BlockLanes {
   alignas(64) uint32_t key[kBlock];    // (tile row << 16) | tile column where it lands, else kNoKey
-  alignas(64) uint32_t pixel[kBlock];  // (row << kTileWidthBits) | column, in its tile
-  alignas(64) uint32_t z_bits[kBlock];
-  alignas(
-      64) uint8_t change[kBlock];  // 1 where the key differs from the lane before's (not lane 0)
+  alignas(64) uint64_t entry[kBlock];  // z_bits | pixel << 32, as in Entry
+  // 1 where the key differs from the lane before's; lane 0 is set by the caller.
+  alignas(64) uint8_t change[kBlock];
 };
 
-// The rule's arithmetic for groups * kLaneGroup <= kBlock packed points, op for op as
-// SplatProjection::Project, in a loop the compiler vectorizes, deinterleaving x, y and z itself
-// (shifts and masks only after the float part: SSE2 has no 32-bit multiply). Lanes that do not land
-// get pixel (0, 0), so that every conversion is in range. x86-64 builds get AVX-512 (x86-64-v4: 16
-// lanes, a tenth less CPU per frame on Zen 5) and AVX2 clones besides the SSE2 one, chosen at load
-// time; contraction is off, so no clone fuses a multiply-add and every lane, vector or scalar,
-// rounds alike: binning and resolving find the same pixels.
+// The rule's arithmetic for a block of packed points, op for op as SplatProjection::Project, in a
+// loop the compiler vectorizes, deinterleaving x, y and z itself (shifts and masks only after the
+// float part: SSE2 has no 32-bit multiply). Lanes that do not land get pixel (0, 0), so that every
+// conversion is in range. x86-64 builds get AVX-512 (x86-64-v4: 16 lanes, a tenth less CPU per
+// frame on Zen 5) and AVX2 clones besides the SSE2 one, chosen at load time; contraction is off, so
+// no clone fuses a multiply-add and all round as the rule does.
 #pragma GCC push_options
 #pragma GCC optimize("fp-contract=off")
 #if defined(__x86_64__) && defined(__linux__)
 __attribute__((target_clones("arch=x86-64-v4", "avx2", "default")))
 #endif
-void ProjectBlock(const SplatProjection& p, const Eigen::Vector3f* points, int groups,
-                  BlockLanes* lanes) {
-  const int n = groups * kLaneGroup;
+void ProjectBlock(const SplatProjection& p, const Eigen::Vector3f* points, BlockLanes* lanes) {
   const float* xyz = points->data();
   const float r0 = p.rotation[0], r1 = p.rotation[1], r2 = p.rotation[2];
   const float r3 = p.rotation[3], r4 = p.rotation[4], r5 = p.rotation[5];
@@ -267,7 +263,7 @@ void ProjectBlock(const SplatProjection& p, const Eigen::Vector3f* points, int g
   const float width = static_cast<float>(p.width), height = static_cast<float>(p.height);
   const float last_column = static_cast<float>(p.width - 1);
   const float last_row = static_cast<float>(p.height - 1);
-  for (int i = 0; i < n; ++i) {
+  for (int i = 0; i < kBlock; ++i) {
     const float sx = xyz[3 * i], sy = xyz[3 * i + 1], sz = xyz[3 * i + 2];
     const float x = ((r0 * sx + r1 * sy) + r2 * sz) + t0;
     const float y = ((r3 * sx + r4 * sy) + r5 * sz) + t1;
@@ -282,24 +278,22 @@ void ProjectBlock(const SplatProjection& p, const Eigen::Vector3f* points, int g
     const uint32_t py =
         static_cast<uint32_t>(static_cast<int32_t>(lands ? (v < last_row ? v : last_row) : 0.0f));
     lanes->key[i] = lands ? ((py >> kTileHeightBits) << 16) | (px >> kTileWidthBits) : kNoKey;
-    lanes->pixel[i] = ((py & (kTileHeight - 1)) << kTileWidthBits) | (px & (kTileWidth - 1));
-    lanes->z_bits[i] = std::bit_cast<uint32_t>(z);
+    const uint32_t pixel = ((py & (kTileHeight - 1)) << kTileWidthBits) | (px & (kTileWidth - 1));
+    lanes->entry[i] = std::bit_cast<uint32_t>(z) | static_cast<uint64_t>(pixel) << 32;
   }
-  for (int i = 1; i < n; ++i) lanes->change[i] = lanes->key[i] != lanes->key[i - 1];
+  for (int i = 1; i < kBlock; ++i) lanes->change[i] = lanes->key[i] != lanes->key[i - 1];
 }
 #pragma GCC pop_options
 
 static_assert(sizeof(Eigen::Vector3f) == 3 * sizeof(float), "points are read as packed floats");
 
-// The points [first, first + n) of a sub-chunk, where projecting `groups` groups of lanes from them
-// stays within it; else a copy in `padded`, the lanes past n repeating the first point.
+// The points [first, first + n) of a sub-chunk, n <= kBlock, where a block from `first` stays in
+// it; else a copy in `padded`, the lanes past n repeating the first point.
 const Eigen::Vector3f* LanePoints(std::span<const Eigen::Vector3f> sub_chunk, size_t first, int n,
-                                  int groups, Eigen::Vector3f* padded) {
-  if (first + static_cast<size_t>(groups) * kLaneGroup <= sub_chunk.size()) {
-    return &sub_chunk[first];
-  }
+                                  Eigen::Vector3f* padded) {
+  if (first + kBlock <= sub_chunk.size()) return &sub_chunk[first];
   std::copy_n(&sub_chunk[first], n, padded);
-  std::fill(padded + n, padded + groups * kLaneGroup, sub_chunk[first]);
+  std::fill(padded + n, padded + kBlock, sub_chunk[first]);
   return padded;
 }
 
@@ -333,23 +327,29 @@ void BlockBounds(const Eigen::Vector3f* points, std::array<float, 3>* lo,
   }
 }
 
+// What binning keeps of a landing point: the bits of its depth z in the low word (the bits of a
+// positive float order as the float does, so the depth test compares them), its pixel in the tile,
+// (row << kTileWidthBits) | column, in the high word.
+using Entry = uint64_t;
+
 // Consecutive points of a sub-chunk, [begin, end) as offsets from its start, that all land in one
-// tile. Resolving projects them again rather than reading what binning found: the points are read
-// in order either way, and binning then writes 12 bytes per run instead of per point.
+// tile; their entries are consecutive too, from `entry` in the thread's list.
 struct Run {
   uint32_t tile;
   uint32_t begin;
   uint32_t end;
+  uint32_t entry;
 };
 
 // What one thread bins from its share of a sub-chunk. A cache line of its own: the binning loop
-// writes the size, and threads sharing that line would take turns at it.
+// writes the sizes, and threads sharing that line would take turns at it.
 struct alignas(64) Bins {
+  PodBuffer<Entry> entries;
   PodBuffer<Run> runs;
-  int64_t landed = 0;
 };
 
 struct SortedRun {
+  const Entry* entries;
   uint32_t begin;
   uint32_t end;
 };
@@ -360,8 +360,6 @@ struct TileBuffer {
   alignas(64) std::array<int32_t, kTilePixels> index;
   alignas(64) std::array<geom::Rgb8, kTilePixels> rgb;
   alignas(64) std::array<uint8_t, kTilePixels> mask;
-  Eigen::Vector3f padded[kBlock];
-  BlockLanes lanes;
 };
 
 }  // namespace
@@ -392,13 +390,13 @@ struct CpuSplatter::Impl {
     return lo;
   }
 
-  // Appends the runs of points [begin, end) of the sub-chunk, a whole number of blocks from its
-  // start.
+  // Appends the entries and runs of points [begin, end) of the sub-chunk, a whole number of blocks
+  // from its start.
   void Bin(std::span<const Eigen::Vector3f> sub_chunk, int64_t begin, int64_t end, Bins* out) const;
   void SortRuns(int num_bins);
   // Prefetching runs on into the runs of the tiles to come, up to prefetch_end.
-  void Resolve(uint32_t tile, uint32_t prefetch_end, std::span<const Eigen::Vector3f> sub_chunk,
-               const geom::Rgb8* colors, int32_t index_base, TileBuffer* buffer);
+  void Resolve(uint32_t tile, uint32_t prefetch_end, const geom::Rgb8* colors, int32_t index_base,
+               TileBuffer* buffer);
   void WriteEmptyTile(uint32_t tile);
 };
 
@@ -406,31 +404,34 @@ void CpuSplatter::Impl::Bin(std::span<const Eigen::Vector3f> sub_chunk, int64_t 
                             Bins* out) const {
   Eigen::Vector3f padded[kBlock];
   BlockLanes lanes;
-  // Per view, the run still open at the end of the last block: its key, kNoKey for none, and begin.
+  // Per view, the run still open at the end of the last block: key (kNoKey for none), first point
+  // and first entry.
+  struct OpenRun {
+    uint32_t key = kNoKey;
+    uint32_t begin = 0;
+    uint32_t entry = 0;
+  };
   constexpr size_t kMaxOpen = 8;
-  std::array<std::pair<uint32_t, uint32_t>, kMaxOpen> small_open;
-  std::vector<std::pair<uint32_t, uint32_t>> large_open;
-  std::pair<uint32_t, uint32_t>* open = small_open.data();
+  std::array<OpenRun, kMaxOpen> small_open;
+  std::vector<OpenRun> large_open;
+  OpenRun* open = small_open.data();
   if (views.size() > kMaxOpen) {
     large_open.resize(views.size());
     open = large_open.data();
   }
-  std::fill_n(open, views.size(), std::pair<uint32_t, uint32_t>{kNoKey, 0});
-  int64_t landed = 0;
   Run* run = nullptr;
   // Closes view v's open run at offset `at`.
   auto close = [&](size_t v, uint32_t at) {
-    const auto [key, run_begin] = open[v];
-    if (key == kNoKey) return;
+    OpenRun& o = open[v];
+    if (o.key == kNoKey) return;
     const ViewState& view = views[v];
-    *run++ = {view.first_tile + (key >> 16) * view.tiles_x + (key & 0xFFFFu), run_begin, at};
-    landed += at - run_begin;
-    open[v].first = kNoKey;
+    *run++ = {view.first_tile + (o.key >> 16) * view.tiles_x + (o.key & 0xFFFFu), o.begin, at,
+              o.entry};
+    o.key = kNoKey;
   };
   for (int64_t block = begin; block < end; block += kBlock) {
     const int n = static_cast<int>(std::min<int64_t>(kBlock, end - block));
-    const Eigen::Vector3f* points =
-        LanePoints(sub_chunk, static_cast<size_t>(block), n, kBlock / kLaneGroup, padded);
+    const Eigen::Vector3f* points = LanePoints(sub_chunk, static_cast<size_t>(block), n, padded);
     std::array<float, 3> lo, hi;
     BlockBounds(points, &lo, &hi);
     const std::array<float, 3> centre = {0.5f * (lo[0] + hi[0]), 0.5f * (lo[1] + hi[1]),
@@ -440,38 +441,56 @@ void CpuSplatter::Impl::Bin(std::span<const Eigen::Vector3f> sub_chunk, int64_t 
     const std::array<float, 3> reach = {std::abs(centre[0]) + half[0],
                                         std::abs(centre[1]) + half[1],
                                         std::abs(centre[2]) + half[2]};
+    out->entries.ReserveExtra(static_cast<size_t>(n) * views.size());
     out->runs.ReserveExtra(static_cast<size_t>(n) * views.size());
-    // The cursor in a register: appending through the buffer's own size makes every run wait for
-    // the store of the last one.
+    // Cursors in registers: appending through the buffers' own sizes makes every store wait for
+    // the last one.
+    Entry* const entries = out->entries.data();
+    Entry* entry = entries + out->entries.size();
     run = out->runs.data() + out->runs.size();
     const uint32_t first_offset = static_cast<uint32_t>(block);
     for (size_t v = 0; v < views.size(); ++v) {
       const ViewState& view = views[v];
+      OpenRun& o = open[v];
       if (Culled(view, centre, half, reach)) {
         close(v, first_offset);
         continue;
       }
-      ProjectBlock(view.projection, points, kBlock / kLaneGroup, &lanes);
-      lanes.change[0] = lanes.key[0] != open[v].first;
+      ProjectBlock(view.projection, points, &lanes);
+      // A run goes on into this block only if no other view's entries came after its own.
+      if (o.key != kNoKey && o.entry + (first_offset - o.begin) != entry - entries) {
+        close(v, first_offset);
+      }
+      lanes.change[0] = lanes.key[0] != o.key;
       std::fill(lanes.change + n, lanes.change + kBlock, uint8_t{0});
-      // Runs change a few times a block: find them eight lanes at a time.
+      // Lanes [segment, next change) share a key: the entries of landing ones go on the list. Runs
+      // change a few times a block: find them eight lanes at a time.
+      int segment = 0;
+      auto append = [&](int last) {
+        if (o.key == kNoKey) return;
+        std::memcpy(entry, lanes.entry + segment, (last - segment) * sizeof(Entry));
+        entry += last - segment;
+      };
       for (int w = 0; w < kBlock; w += 8) {
         uint64_t word;
         std::memcpy(&word, lanes.change + w, sizeof(word));
         if constexpr (std::endian::native == std::endian::big) word = __builtin_bswap64(word);
         for (; word != 0; word &= word - 1) {
           const int i = w + std::countr_zero(word) / 8;
+          append(i);
           close(v, first_offset + i);
-          open[v] = {lanes.key[i], first_offset + i};
+          o = {lanes.key[i], first_offset + i, static_cast<uint32_t>(entry - entries)};
+          segment = i;
         }
       }
+      append(n);
     }
+    out->entries.resize(static_cast<size_t>(entry - entries));
     out->runs.resize(static_cast<size_t>(run - out->runs.data()));
   }
   run = out->runs.data() + out->runs.size();
   for (size_t v = 0; v < views.size(); ++v) close(v, static_cast<uint32_t>(end));
   out->runs.resize(static_cast<size_t>(run - out->runs.data()));
-  out->landed += landed;
 }
 
 void CpuSplatter::Impl::SortRuns(int num_bins) {
@@ -492,17 +511,17 @@ void CpuSplatter::Impl::SortRuns(int num_bins) {
   SortedRun* sorted = sorted_runs.data();
   // tile_run_begin[tile] walks up to the next tile's begin while filling, and is restored below.
   for (int t = 0; t < num_bins; ++t) {
+    const Entry* entries = bins[t].entries.data();
     for (const Run& run : std::span(bins[t].runs.data(), bins[t].runs.size())) {
-      sorted[tile_run_begin[run.tile]++] = {run.begin, run.end};
+      sorted[tile_run_begin[run.tile]++] = {entries + run.entry, run.begin, run.end};
     }
   }
   for (uint32_t tile = num_tiles; tile > 0; --tile) tile_run_begin[tile] = tile_run_begin[tile - 1];
   tile_run_begin[0] = 0;
 }
 
-void CpuSplatter::Impl::Resolve(uint32_t tile, uint32_t prefetch_end,
-                                std::span<const Eigen::Vector3f> sub_chunk,
-                                const geom::Rgb8* colors, int32_t index_base, TileBuffer* buffer) {
+void CpuSplatter::Impl::Resolve(uint32_t tile, uint32_t prefetch_end, const geom::Rgb8* colors,
+                                int32_t index_base, TileBuffer* buffer) {
   const size_t v = ViewOfTile(tile);
   const ViewState& view = views[v];
   SplatOutput& output = (*outputs)[v];
@@ -529,37 +548,31 @@ void CpuSplatter::Impl::Resolve(uint32_t tile, uint32_t prefetch_end,
     }
   }
 
-  // The runs of a tile lie far apart in the scan: fetch their points and colours some runs ahead,
-  // enough to cover the latency of main memory.
+  // The runs of a tile lie far apart in the threads' lists: fetch their entries and colours some
+  // runs ahead, enough to cover the latency of main memory.
   constexpr uint32_t kPrefetchRuns = 8, kMaxLines = 8;
   const SortedRun* runs = sorted_runs.data();
   const uint32_t run_begin = tile_run_begin[tile], run_end = tile_run_begin[tile + 1];
-  BlockLanes& lanes = buffer->lanes;
   for (uint32_t q = run_begin; q < run_end; ++q) {
     if (q + kPrefetchRuns < prefetch_end) {
       const SortedRun& ahead = runs[q + kPrefetchRuns];
-      const char* first = reinterpret_cast<const char*>(&sub_chunk[ahead.begin]);
-      const char* last = std::min(reinterpret_cast<const char*>(sub_chunk.data() + ahead.end),
-                                  first + 64 * kMaxLines);
+      const char* first = reinterpret_cast<const char*>(ahead.entries);
+      const char* last =
+          std::min(reinterpret_cast<const char*>(ahead.entries + (ahead.end - ahead.begin)),
+                   first + 64 * kMaxLines);
       for (const char* line = first; line < last; line += 64) __builtin_prefetch(line);
       __builtin_prefetch(colors + ahead.begin);
       __builtin_prefetch(colors + ahead.end - 1);
     }
-    for (uint32_t first = runs[q].begin; first < runs[q].end; first += kBlock) {
-      const int n = static_cast<int>(std::min<uint32_t>(kBlock, runs[q].end - first));
-      const int groups = (n + kLaneGroup - 1) / kLaneGroup;
-      ProjectBlock(view.projection, LanePoints(sub_chunk, first, n, groups, buffer->padded), groups,
-                   &lanes);
-      const int32_t first_point = index_base + static_cast<int32_t>(first);
-      for (int i = 0; i < n; ++i) {
-        const uint32_t pixel = lanes.pixel[i];
-        const uint32_t z_bits = lanes.z_bits[i];
-        const int32_t point = first_point + i;
-        if (z_bits < depth_bits[pixel] || (z_bits == depth_bits[pixel] && point < index[pixel])) {
-          depth_bits[pixel] = z_bits;
-          index[pixel] = point;
-          rgb[pixel] = colors[first + i];
-        }
+    const Entry* e = runs[q].entries;
+    for (uint32_t offset = runs[q].begin; offset < runs[q].end; ++offset, ++e) {
+      const uint32_t pixel = static_cast<uint32_t>(*e >> 32);
+      const uint32_t z_bits = static_cast<uint32_t>(*e);
+      const int32_t point = index_base + static_cast<int32_t>(offset);
+      if (z_bits < depth_bits[pixel] || (z_bits == depth_bits[pixel] && point < index[pixel])) {
+        depth_bits[pixel] = z_bits;
+        index[pixel] = point;
+        rgb[pixel] = colors[offset];
       }
     }
   }
@@ -669,23 +682,26 @@ void CpuSplatter::Add(std::span<const Eigen::Vector3f> points_in_scan,
     // more once the runs reach their budget: the sub-chunk is then the blocks taken so far.
     constexpr int64_t kBlocksPerGrab = 256;
     std::atomic<int64_t> next_block{0};
-    std::atomic<int64_t> num_runs{0};
+    std::atomic<int64_t> num_entries{0}, num_runs{0};
     RunThreads(num_bins, [&](int t) {
       Bins& bins = impl.bins[t];
+      bins.entries.clear();
       bins.runs.clear();
-      bins.landed = 0;
-      while (num_runs.load(std::memory_order_relaxed) < kMaxRunsPerSubChunk) {
+      while (num_entries.load(std::memory_order_relaxed) < kMaxEntriesPerSubChunk &&
+             num_runs.load(std::memory_order_relaxed) < kMaxRunsPerSubChunk) {
         const int64_t block = next_block.fetch_add(kBlocksPerGrab);
         if (block >= num_blocks) break;
-        const size_t before = bins.runs.size();
+        const size_t entries = bins.entries.size(), runs = bins.runs.size();
         const int64_t begin = block * kBlock;
         impl.Bin(sub_points, begin, std::min(most, begin + kBlocksPerGrab * kBlock), &bins);
-        num_runs.fetch_add(static_cast<int64_t>(bins.runs.size() - before),
+        num_entries.fetch_add(static_cast<int64_t>(bins.entries.size() - entries),
+                              std::memory_order_relaxed);
+        num_runs.fetch_add(static_cast<int64_t>(bins.runs.size() - runs),
                            std::memory_order_relaxed);
       }
     });
     const int64_t sub_size = std::min(most, next_block.load() * kBlock);
-    for (int t = 0; t < num_bins; ++t) impl.summary.landed += impl.bins[t].landed;
+    impl.summary.landed += num_entries.load();
     impl.SortRuns(num_bins);
 
     // Threads take runs of consecutive tiles, whose runs lie together in sorted_runs, so that
@@ -699,8 +715,8 @@ void CpuSplatter::Add(std::span<const Eigen::Vector3f> points_in_scan,
         const size_t end = std::min(impl.work.size(), begin + kTilesPerGrab);
         const uint32_t prefetch_end = impl.tile_run_begin[impl.work[end - 1] + 1];
         for (size_t i = begin; i < end; ++i) {
-          impl.Resolve(impl.work[i], prefetch_end, sub_points, colors.data() + sub_begin,
-                       index_base, &buffers[t]);
+          impl.Resolve(impl.work[i], prefetch_end, colors.data() + sub_begin, index_base,
+                       &buffers[t]);
         }
       }
       StreamFence();

@@ -3,34 +3,36 @@
 // points of a chunk are needed only during its Add.
 //
 // How. Each Add works through its points in sub-chunks of up to 16M points, ended early once their
-// runs (below) pass 4M, in three steps:
+// entries or runs (below) pass a budget, in three steps:
 //  1. Binning, blocks of points taken by the threads as they come: per block of 64 consecutive
 //     points, views whose frustum misses the block's bounding box are skipped (points in scan order
 //     are close together, so a block lands in one or two views, not all six faces); the others get
-//     the block projected (vectorized, with AVX-512 and AVX2 clones on x86-64), and each maximal
-//     range of consecutive points that all land in the same 64 x 32 pixel tile is appended to the
-//     thread's list as a 12-byte run (tile, first, last). Nothing is written per point.
+//     the block projected (vectorized, with AVX-512 and AVX2 clones on x86-64). Every landing point
+//     appends an 8-byte entry (z, pixel in its tile) to the thread's list, and each maximal range
+//     of consecutive points that land in the same 64 x 32 pixel tile a 16-byte run (tile, first
+//     point, last point, first entry): the run gives the entries their point indices and colours.
 //  2. The runs of all threads are counting-sorted by tile.
 //  3. Resolving, the tiles taken by the threads as they come: a thread owns whole tiles, so it
-//     projects the points of a tile's runs again (the same arithmetic, the same pixels), applies
-//     the depth test in a buffer that stays in L1, then streams the tile's rows to the images
-//     (non-temporal stores: they are not read again soon). A tile an earlier sub-chunk or Add
-//     already wrote is read back first.
+//     applies the depth test to a tile's entries in a buffer that stays in L1, taking colours from
+//     the points' own array, then streams the tile's rows to the images (non-temporal stores: they
+//     are not read again soon). A tile an earlier sub-chunk or Add already wrote is read back
+//     first.
 // Finish writes the sentinels into the tiles no point reached. The z test keeps the smallest
 // (z, index) pair, which no order of arrival changes, so the images are the same at any thread
 // count and for any chunking.
 //
-// Projecting twice is cheaper than remembering: binning once wrote a 12-byte entry per landing
-// point for resolving to read back, and the frame took a sixth to a fifth longer (bench_splat, 2
-// threads).
+// Two other ways took longer (bench_splat, 20M points, 2 threads, paired runs): runs alone, with
+// resolving projecting their points again, a sixth longer; the first version, 12-byte entries that
+// carried point offset and colour, 64 x 16 tiles and 16-byte stores, a fifth to a third longer.
 //
-// Memory beyond the images: 20 bytes per run of one sub-chunk (12 as binned, 8 sorted), whatever
-// the scan's size, so at most about 80 MB: one run per 15 to 18 points in scan order (about a byte
-// a point, bench_splat's rings and columns), at worst one per point and view it lands in.
-// Sub-chunks of 4M points took a twentieth longer per frame than of 16M: more tiles are read back.
-// The image buffers of the previous frame are reused when the sizes fit; new ones are allocated
-// with transparent huge pages advised (Linux), since first touching a gigabyte page by page costs
-// more than splatting into it.
+// Memory beyond the images: per sub-chunk 8 bytes per entry and 32 per run (binned and sorted),
+// whatever the scan's size, so at most about 130 MB: points land about once each, and make a run
+// per 15 to 18 points in scan order (bench_splat's rings and columns), at worst one per point and
+// view it lands in. Sub-chunks of 4M points, as the first version had, took a twentieth longer
+// than larger ones (more tiles are read back); a budget of 16M entries instead of 8M gained
+// nothing. The image buffers of the previous frame are reused when the sizes fit; new ones are
+// allocated with transparent huge pages advised (Linux), since first touching a gigabyte page by
+// page costs more than splatting into it.
 #pragma once
 
 #include <memory>

@@ -259,8 +259,8 @@ TEST(CpuSplatterTest, SameImagesAtAnyThreadCount) {
 
 TEST(CpuSplatterTest, ManyViewsSplitAChunkIntoSubChunks) {
   // Points at random make a run per point and view they land in, here about two of these 16 views
-  // of 53 degrees: 5M runs from 2.5M points, over the 2^22 a sub-chunk may have. The chunk takes
-  // two, and tiles filled by the first are read back by the second.
+  // of 53 degrees: 5M runs from 2.5M points, over twice the 2^21 a sub-chunk may have. The chunk
+  // takes three, and tiles filled by one are read back by the next.
   std::vector<SplatView> views;
   for (int i = 0; i < 16; ++i) {
     const Eigen::Quaterniond turn(
