@@ -48,8 +48,16 @@ class TextReader {
 // Splits a line on blanks (spaces, tabs); views into the line.
 void SplitTokens(std::string_view line, std::vector<std::string_view>* tokens);
 
-// A token as the readers' errors quote it: 'token'.
-inline std::string Quoted(std::string_view token) { return "'" + std::string(token) + "'"; }
+// A token as the readers' errors quote it: 'token'. Built by appends: GCC 12 warns (-Wrestrict, a
+// false positive) on "'" + std::string(token).
+inline std::string Quoted(std::string_view token) {
+  std::string quoted;
+  quoted.reserve(token.size() + 2);
+  quoted += '\'';
+  quoted += token;
+  quoted += '\'';
+  return quoted;
+}
 
 // Strict number parsing: the whole token must be a number ("1e3" yes, "1.0abc" no). Floating-point
 // parsing accepts "nan" and "inf"; callers that forbid them check std::isfinite.

@@ -94,7 +94,7 @@ void StreamCopy16(void* dst, const void* src, size_t n) {
 }
 
 // With AVX-512, whole cache lines at once where both ends are 64-byte aligned (a tile's rows are):
-// the frame takes a tenth less time on Zen 5 than with 16-byte stores. Chosen at load time.
+// the frame takes a twentieth less time on Zen 5 than with 16-byte stores. Chosen at load time.
 #if defined(__x86_64__) && defined(__linux__)
 __attribute__((target("avx512f"))) void StreamCopy(void* dst, const void* src, size_t n) {
   if ((reinterpret_cast<uintptr_t>(dst) | reinterpret_cast<uintptr_t>(src) | n) % 64 == 0) {
@@ -118,14 +118,13 @@ void StreamFence() {
 }
 
 // A growable array of trivially copyable values that leaves new storage uninitialized, so that the
-// binning loop writes each run once.
+// binning loop writes each entry and run once.
 template <typename T>
 class PodBuffer {
  public:
   size_t size() const { return size_; }
   T* data() { return data_.get(); }
   const T* data() const { return data_.get(); }
-  const T& operator[](size_t i) const { return data_[i]; }
   void clear() { size_ = 0; }
   void resize(size_t n) {
     Reserve(n);
@@ -142,8 +141,6 @@ class PodBuffer {
     capacity_ = capacity;
   }
   void ReserveExtra(size_t extra) { Reserve(size_ + extra); }
-  // The caller has reserved room.
-  void PushBack(const T& value) { data_[size_++] = value; }
 
  private:
   std::unique_ptr<T[]> data_;
@@ -679,7 +676,7 @@ void CpuSplatter::Add(std::span<const Eigen::Vector3f> points_in_scan,
     const int32_t index_base = static_cast<int32_t>(first_index + sub_begin);
     // Threads take blocks as they come, whole blocks from sub_begin, so that blocks and their
     // culling do not depend on the threads; a thread held up elsewhere holds no one up. None takes
-    // more once the runs reach their budget: the sub-chunk is then the blocks taken so far.
+    // more once the entries or runs reach their budget: the sub-chunk is then the blocks taken.
     constexpr int64_t kBlocksPerGrab = 256;
     std::atomic<int64_t> next_block{0};
     std::atomic<int64_t> num_entries{0}, num_runs{0};
