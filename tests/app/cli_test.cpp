@@ -94,7 +94,7 @@ TEST(Cli, EveryStageOnAMissingWorkspaceIsOneLineAndExitTwo) {
 
 TEST(Cli, RunAndDemoRejectABadTcBeforeAnyStage) {
   testing::ScopedTempDir dir;
-  for (const std::string& command : {"run --tc 2", "demo --tc 0"}) {
+  for (const std::string command : {"run --tc 2", "demo --tc 0"}) {
     const std::string ws = dir.File("ws");
     const Result r = RunCli(command + " --workspace " + ws);
     EXPECT_EQ(r.exit_code, 2) << command << ": " << r.output;
