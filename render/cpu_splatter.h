@@ -9,8 +9,8 @@
 //     are close together, so a block lands in one or two views, not all six faces); the others get
 //     the block projected (vectorized, with AVX-512 and AVX2 clones on x86-64). Every landing point
 //     appends an 8-byte entry (z, pixel in its tile) to the thread's list, and each maximal range
-//     of consecutive points that land in the same 64 x 32 pixel tile a 16-byte run (tile, first
-//     point, last point, first entry): the run gives the entries their point indices and colours.
+//     of consecutive points that land in the same 64 x 32 pixel tile a 16-byte run (tile, its
+//     points [first, end), first entry): the run gives the entries their point indices and colours.
 //  2. The runs of all threads are counting-sorted by tile.
 //  3. Resolving, the tiles taken by the threads as they come: a thread owns whole tiles, so it
 //     applies the depth test to a tile's entries in a buffer that stays in L1, taking colours from
