@@ -29,19 +29,20 @@ namespace scanmerge::render {
 
 namespace {
 
-// Tiles of 64 x 32 pixels: a tile's depth, index, colour and mask buffers (26 KB) stay in L1 while
-// its points are applied, and its rows are whole cache lines of every image. Resolving pays for
-// each run, and runs are as many as tile edges crossed: 64 x 16 and 32 x 64 tiles took a tenth to a
-// fifth longer per frame, on rings and on columns alike (bench_splat).
-constexpr int kTileWidthBits = 6;
-constexpr int kTileHeightBits = 5;
+// Tiles of 128 x 128 pixels: a tile's depth, index, colour and mask buffers (192 KB) stay in L2
+// while its points are applied, and its rows are whole cache lines of every image. Resolving pays
+// for each run, and runs are as many as tile edges crossed. Per frame of 20M points (bench_splat,
+// paired runs), against 64 x 32 tiles that fit L1: 64 x 64 a tenth shorter, 128 x 128 a sixth
+// (columns) to a fifth (rings) shorter; 256 x 128 and 256 x 256 lose some of that again.
+constexpr int kTileWidthBits = 7;
+constexpr int kTileHeightBits = 7;
 constexpr int kTileWidth = 1 << kTileWidthBits;
 constexpr int kTileHeight = 1 << kTileHeightBits;
 constexpr int kTilePixels = kTileWidth * kTileHeight;
 
 // A sub-chunk is at most 2^24 points, so that offsets in it fit 32 bits with room to spare, and
 // ends early once its entries pass 2^23 or its runs 2^21 (64 MB each, binned and sorted): points
-// land about once each, and in scan order make a run per 15 to 18; at random, one per point and
+// land about once each, and in scan order make a run per 43 to 52; at random, one per point and
 // view.
 constexpr int64_t kMaxSubChunk = int64_t{1} << 24;
 constexpr int64_t kMaxEntriesPerSubChunk = int64_t{1} << 23;
@@ -115,6 +116,15 @@ void StreamFence() {
 #if defined(__SSE2__)
   _mm_sfence();
 #endif
+}
+
+// Prefetches the cache lines that [begin, end) touches, at most max_lines from the first.
+void PrefetchLines(const void* begin, const void* end, uintptr_t max_lines) {
+  const uintptr_t first = reinterpret_cast<uintptr_t>(begin) & ~uintptr_t{63};
+  const uintptr_t last = std::min(reinterpret_cast<uintptr_t>(end), first + 64 * max_lines);
+  for (uintptr_t line = first; line < last; line += 64) {
+    __builtin_prefetch(reinterpret_cast<const void*>(line));
+  }
 }
 
 // A growable array of trivially copyable values that leaves new storage uninitialized, so that the
@@ -377,6 +387,7 @@ struct CpuSplatter::Impl {
   std::vector<uint32_t> tile_run_begin;  // counting sort of runs by tile: num_tiles + 1
   PodBuffer<SortedRun> sorted_runs;      // by tile
   std::vector<uint32_t> work;            // tiles with runs, increasing
+  std::vector<TileBuffer> tile_buffers;  // per thread
 
   size_t ViewOfTile(uint32_t tile) const {
     size_t lo = 0, hi = views.size();
@@ -546,20 +557,15 @@ void CpuSplatter::Impl::Resolve(uint32_t tile, uint32_t prefetch_end, const geom
   }
 
   // The runs of a tile lie far apart in the threads' lists: fetch their entries and colours some
-  // runs ahead, enough to cover the latency of main memory.
-  constexpr uint32_t kPrefetchRuns = 8, kMaxLines = 8;
+  // runs ahead, enough to cover the latency of main memory (2 and 4 runs did alike).
+  constexpr uint32_t kPrefetchRuns = 4, kMaxLines = 8;
   const SortedRun* runs = sorted_runs.data();
   const uint32_t run_begin = tile_run_begin[tile], run_end = tile_run_begin[tile + 1];
   for (uint32_t q = run_begin; q < run_end; ++q) {
     if (q + kPrefetchRuns < prefetch_end) {
       const SortedRun& ahead = runs[q + kPrefetchRuns];
-      const char* first = reinterpret_cast<const char*>(ahead.entries);
-      const char* last =
-          std::min(reinterpret_cast<const char*>(ahead.entries + (ahead.end - ahead.begin)),
-                   first + 64 * kMaxLines);
-      for (const char* line = first; line < last; line += 64) __builtin_prefetch(line);
-      __builtin_prefetch(colors + ahead.begin);
-      __builtin_prefetch(colors + ahead.end - 1);
+      PrefetchLines(ahead.entries, ahead.entries + (ahead.end - ahead.begin), kMaxLines);
+      PrefetchLines(colors + ahead.begin, colors + ahead.end, kMaxLines);
     }
     const Entry* e = runs[q].entries;
     for (uint32_t offset = runs[q].begin; offset < runs[q].end; ++offset, ++e) {
@@ -614,6 +620,7 @@ CpuSplatter::CpuSplatter(const SplatOptions& options) : impl_(std::make_unique<I
   impl_->options = options;
   impl_->threads = ResolveThreads(options.threads);
   impl_->bins.resize(impl_->threads);
+  impl_->tile_buffers.resize(impl_->threads);
 }
 
 CpuSplatter::~CpuSplatter() = default;
@@ -667,7 +674,6 @@ void CpuSplatter::Add(std::span<const Eigen::Vector3f> points_in_scan,
   impl.summary.points += n;
   if (n == 0 || impl.views.empty()) return;
 
-  std::vector<TileBuffer> buffers(impl.threads);
   for (int64_t sub_begin = 0; sub_begin < n;) {
     const int64_t most = std::min(n - sub_begin, kMaxSubChunk);
     const int64_t num_blocks = (most + kBlock - 1) / kBlock;
@@ -713,7 +719,7 @@ void CpuSplatter::Add(std::span<const Eigen::Vector3f> points_in_scan,
         const uint32_t prefetch_end = impl.tile_run_begin[impl.work[end - 1] + 1];
         for (size_t i = begin; i < end; ++i) {
           impl.Resolve(impl.work[i], prefetch_end, colors.data() + sub_begin, index_base,
-                       &buffers[t]);
+                       &impl.tile_buffers[t]);
         }
       }
       StreamFence();
