@@ -4,6 +4,7 @@
 #include <EGL/eglext.h>
 #include <GL/osmesa.h>
 
+#include <algorithm>
 #include <array>
 #include <cstring>
 #include <stdexcept>
@@ -216,12 +217,31 @@ class EglGl : public OffscreenGl {
 
 std::unique_ptr<OffscreenGl> CreateOsMesaGl() { return std::make_unique<OsMesaGl>(); }
 
-std::unique_ptr<OffscreenGl> CreateEglGl() {
-  const std::vector<EglCandidate> candidates = EglCandidates();
+std::vector<std::string> EglDisplays() {
+  std::vector<std::string> names;
+  for (const EglCandidate& candidate : EglCandidates()) names.push_back(candidate.description);
+  return names;
+}
+
+std::unique_ptr<OffscreenGl> CreateEglGl(const std::string& display) {
+  std::vector<EglCandidate> candidates = EglCandidates();
   if (candidates.empty()) {
     throw std::runtime_error(
         "EGL: no device and no surfaceless platform (client extensions lack "
         "EGL_EXT_platform_device and EGL_MESA_platform_surfaceless)");
+  }
+  if (!display.empty()) {
+    const auto chosen = std::find_if(
+        candidates.begin(), candidates.end(),
+        [&](const EglCandidate& candidate) { return candidate.description == display; });
+    if (chosen == candidates.end()) {
+      std::string names;
+      for (const EglCandidate& candidate : candidates) {
+        names += (names.empty() ? "" : ", ") + candidate.description;
+      }
+      throw std::runtime_error("EGL: no display '" + display + "' (there are: " + names + ")");
+    }
+    candidates = {*chosen};
   }
   std::string reasons;
   for (const EglCandidate& candidate : candidates) {

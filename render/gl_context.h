@@ -9,6 +9,7 @@
 
 #include <memory>
 #include <string>
+#include <vector>
 
 namespace scanmerge::render::internal {
 
@@ -33,10 +34,15 @@ class OffscreenGl {
 // made.
 std::unique_ptr<OffscreenGl> CreateOsMesaGl();
 
-// An EGL context without surfaces: on a hardware EGL device where one exists (a GPU), else on
-// Mesa's surfaceless platform, else on a software device. Throws std::runtime_error listing what
-// each candidate answered when none works.
-std::unique_ptr<OffscreenGl> CreateEglGl();
+// The EGL displays there are, in the order CreateEglGl tries them: hardware devices (a GPU, "EGL
+// device /dev/dri/renderD128"), Mesa's surfaceless platform ("EGL surfaceless"), software devices
+// ("EGL device 0 (software)").
+std::vector<std::string> EglDisplays();
+
+// An EGL context without surfaces. With `display` empty, on the first of EglDisplays() that gives
+// one, and std::runtime_error listing what each answered when none does; else on that display
+// alone, and std::runtime_error naming the displays there are when none has that name.
+std::unique_ptr<OffscreenGl> CreateEglGl(const std::string& display = "");
 
 // Makes a context current for a scope and releases it at the end, so that a thread holds no
 // context between calls and splatters of both kinds can take turns on one thread.

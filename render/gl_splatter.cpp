@@ -548,8 +548,12 @@ GlSplatter::GlSplatter(GlContext context, const SplatOptions& options,
   Impl& impl = *impl_;
   impl.options = options;
   impl.gl_options = gl_options;
-  impl.context =
-      context == GlContext::kOsMesa ? internal::CreateOsMesaGl() : internal::CreateEglGl();
+  if (context == GlContext::kOsMesa && !gl_options.egl_display.empty()) {
+    throw std::invalid_argument("GlSplatter: an EGL display ('" + gl_options.egl_display +
+                                "') for an OSMesa context");
+  }
+  impl.context = context == GlContext::kOsMesa ? internal::CreateOsMesaGl()
+                                               : internal::CreateEglGl(gl_options.egl_display);
   internal::ScopedCurrent current(impl.context.get());
   GlFunctions& gl = impl.gl;
   gl.Load(*impl.context);
@@ -707,5 +711,7 @@ SplatSummary GlSplatter::Finish() {
   impl.outputs = nullptr;
   return impl.summary;
 }
+
+std::vector<std::string> EglDisplays() { return internal::EglDisplays(); }
 
 }  // namespace scanmerge::render

@@ -44,6 +44,10 @@ struct GlSplatterOptions {
   // Largest framebuffer tile side in pixels; 0 takes the largest GL allows. Smaller tiles test the
   // tiling, and bound the size of one GL allocation.
   int max_tile_size = 0;
+  // EGL only: the display by name, one of EglDisplays() (on a machine with two GPUs, say "EGL
+  // device /dev/dri/renderD129"); empty takes the first that gives a context: GPUs, then Mesa's
+  // surfaceless platform, then software devices.
+  std::string egl_display = "";
 
   // Throws std::invalid_argument for max_tile_size < 0.
   void Check() const {
@@ -51,11 +55,15 @@ struct GlSplatterOptions {
   }
 };
 
+// The EGL displays there are, in the order GlSplatter tries them when
+// GlSplatterOptions::egl_display is empty.
+std::vector<std::string> EglDisplays();
+
 class GlSplatter : public Splatter {
  public:
   // Creates the context and compiles the shaders. Throws std::invalid_argument for options that
-  // fail Check(), std::runtime_error saying why when no OpenGL 4.5 core context can be made or
-  // the shaders do not build.
+  // fail Check() and for an EGL display asked of OSMesa, std::runtime_error saying why when no
+  // OpenGL 4.5 core context can be made or the shaders do not build.
   explicit GlSplatter(GlContext context, const SplatOptions& options = {},
                       const GlSplatterOptions& gl_options = {});
   ~GlSplatter() override;

@@ -47,10 +47,10 @@ std::unique_ptr<Splatter> CreateSplatter(SplatBackend backend, const SplatOption
     return splatter;
   }
   // kAuto is the CPU splatter. Measured with bench_splat (20M points in scan order into six
-  // 3840 x 3840 faces) on the 2-core machine this was written on: CPU 24 Mpts/s (0.26 s of process
-  // CPU time per frame) against GL 1.3 Mpts/s (4.7 s) through llvmpipe, the only GL driver there,
-  // OSMesa and surfaceless EGL alike. No EGL device with a GPU was at hand to measure, so auto
-  // does not assume that one would win.
+  // 3840 x 3840 faces) on the 2-core machine this was written on: CPU about 160 Mpts/s (0.25 s of
+  // process CPU time per frame) against GL 5 Mpts/s (6.3 s) through llvmpipe, the only GL driver
+  // there, OSMesa and EGL alike. No EGL device with a GPU was at hand to measure, so auto does
+  // not assume that one would win.
   if (chosen != nullptr) *chosen = SplatBackend::kCpu;
   return std::make_unique<CpuSplatter>(options);
 }

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <limits>
 #include <memory>
 #include <ostream>
@@ -405,6 +406,50 @@ TEST(GlSplatterContextsTest, OsMesaAndEglTakeTurnsOnOneThread) {
   const std::vector<SplatOutput> expected = Reference(cloud, views);
   ExpectSame(osmesa_outputs, expected);
   ExpectSame(egl_outputs, expected);
+}
+
+TEST(GlSplatterEglDisplaysTest, EveryEglDisplayGivesTheReferenceImages) {
+  // A software EGL device takes EGL_PLATFORM_DEVICE_EXT, the path a GPU's device takes, so a
+  // machine without a GPU still tests that path (Mesa lists one here).
+  const std::vector<std::string> displays = EglDisplays();
+  if (displays.empty()) GTEST_SKIP() << "no EGL display here";
+  const Cloud cloud = MixedScan(120, 6);
+  const std::vector<SplatView> views = MixedViews();
+  const std::vector<SplatOutput> expected = Reference(cloud, views);
+  int rendered = 0;
+  for (const std::string& display : displays) {
+    SCOPED_TRACE(display);
+    std::unique_ptr<GlSplatter> splatter;
+    try {
+      splatter = std::make_unique<GlSplatter>(GlContext::kEgl, SplatOptions{},
+                                              GlSplatterOptions{.egl_display = display});
+    } catch (const std::runtime_error& error) {
+      std::printf("%s: no context (%s)\n", display.c_str(), error.what());
+      continue;
+    }
+    EXPECT_EQ(splatter->renderer().rfind(display + ": ", 0), 0u) << splatter->renderer();
+    std::printf("%s\n", splatter->renderer().c_str());
+    std::vector<SplatOutput> outputs;
+    splatter->Render(cloud.points, cloud.colors, views, &outputs);
+    ExpectSame(outputs, expected);
+    ++rendered;
+  }
+  EXPECT_GT(rendered, 0);
+}
+
+TEST(GlSplatterEglDisplaysTest, UnknownDisplayOrOsMesaWithADisplayIsAnError) {
+  const std::vector<std::string> displays = EglDisplays();
+  if (displays.empty()) GTEST_SKIP() << "no EGL display here";
+  try {
+    GlSplatter splatter(GlContext::kEgl, {}, GlSplatterOptions{.egl_display = "EGL device 99"});
+    ADD_FAILURE() << "no error for an unknown display";
+  } catch (const std::runtime_error& error) {
+    const std::string message = error.what();
+    EXPECT_NE(message.find("no display 'EGL device 99'"), std::string::npos) << message;
+    EXPECT_NE(message.find(displays.front()), std::string::npos) << message;
+  }
+  EXPECT_THROW(GlSplatter(GlContext::kOsMesa, {}, GlSplatterOptions{.egl_display = displays[0]}),
+               std::invalid_argument);
 }
 
 }  // namespace
