@@ -26,13 +26,13 @@
 // carried point offset and colour, 64 x 16 tiles and 16-byte stores, a fifth to a third longer.
 //
 // Memory beyond the images: per sub-chunk 8 bytes per entry and 32 per run (binned and sorted),
-// whatever the scan's size, so at most about 130 MB: points land about once each, and make a run
-// per 43 to 52 points in scan order (bench_splat's columns and rings), at worst one per point and
-// view it lands in. Sub-chunks of 4M points, as the first version had, took a twentieth longer
-// than larger ones (more tiles are read back); a budget of 32M entries instead of 8M gained a few
-// hundredths at most, for 200 MB more. The image buffers of the previous frame are reused when the
-// sizes fit; new ones are allocated with transparent huge pages advised (Linux), since first
-// touching a gigabyte page by page costs more than splatting into it.
+// whatever the scan's size, so at most about 130 MB, and a tile's buffers per thread: points land
+// about once each, and make a run per 43 to 52 points in scan order (bench_splat's columns and
+// rings), at worst one per point and view it lands in. Sub-chunks of 4M points, as the first
+// version had, took a twentieth longer than larger ones (more tiles are read back); a budget of 32M
+// entries instead of 8M gained a few hundredths at most, for 200 MB more. The image buffers of the
+// previous frame are reused when the sizes fit; new ones are allocated with transparent huge pages
+// advised (Linux), since first touching a gigabyte page by page costs more than splatting into it.
 #pragma once
 
 #include <memory>
