@@ -410,7 +410,8 @@ TEST(GlSplatterContextsTest, OsMesaAndEglTakeTurnsOnOneThread) {
 
 TEST(GlSplatterEglDisplaysTest, EveryEglDisplayGivesTheReferenceImages) {
   // A software EGL device takes EGL_PLATFORM_DEVICE_EXT, the path a GPU's device takes, so a
-  // machine without a GPU still tests that path (Mesa lists one here).
+  // machine without a GPU still tests that path (Mesa lists one here). A GPU whose driver lacks
+  // OpenGL 4.5 core may refuse; Mesa's software device must not.
   const std::vector<std::string> displays = EglDisplays();
   if (displays.empty()) GTEST_SKIP() << "no EGL display here";
   const Cloud cloud = MixedScan(120, 6);
@@ -424,6 +425,7 @@ TEST(GlSplatterEglDisplaysTest, EveryEglDisplayGivesTheReferenceImages) {
       splatter = std::make_unique<GlSplatter>(GlContext::kEgl, SplatOptions{},
                                               GlSplatterOptions{.egl_display = display});
     } catch (const std::runtime_error& error) {
+      if (display.ends_with("(software)")) ADD_FAILURE() << error.what();
       std::printf("%s: no context (%s)\n", display.c_str(), error.what());
       continue;
     }
