@@ -727,6 +727,17 @@ ScanPoses PosesOf(const MergeResult& result) {
   return poses;
 }
 
+// The merge's inputs with only the named scans.
+MergeInputs ScansOnly(const MergeInputs& inputs, const std::vector<std::string>& names) {
+  MergeInputs subset{inputs.workspace, inputs.model, {}};
+  for (const MergeInputs::Scan& scan : inputs.scans) {
+    if (std::find(names.begin(), names.end(), scan.name) != names.end()) {
+      subset.scans.push_back(scan);
+    }
+  }
+  return subset;
+}
+
 // merged/scans.json: the fine result's scans.
 ScanPoses ReadMergedScans(const Workspace& workspace) {
   const std::string file = (workspace.merged() / "scans.json").string();
@@ -902,8 +913,11 @@ struct PlannedSet {
   double t_c = 0.0;
   std::string label;               // "1/8"
   int num_scans = -1;              // -1: unknown (no plan)
-  std::vector<std::string> scans;  // present scans that belong to it
+  std::vector<std::string> scans;  // merged scans that belong to it, in plan order
   bool measured = false;
+  // Measured with a merge of its own scans alone, as the paper plans, scans and merges at each
+  // t_c; false where they are every scan of merged/.
+  bool own_merge = false;
   std::string note;
 };
 
@@ -977,7 +991,8 @@ std::string FractionLabel(double t_c) {
 }
 
 // A planned scan that was taken but that registration left out counts as the method's result
-// without it (the note names it); a planned scan never taken leaves its t_c unmeasured.
+// without it (the note names it); a planned scan never taken leaves its t_c unmeasured, and so
+// does a plan none of whose scans registered.
 std::vector<PlannedSet> PlannedSets(const Workspace& workspace, const std::vector<ScanEntry>& scans,
                                     const ScanPoses& merged) {
   const fs::path coverage = workspace.plan() / "coverage.csv";
@@ -995,6 +1010,9 @@ std::vector<PlannedSet> PlannedSets(const Workspace& workspace, const std::vecto
     auto it = scan_at_station.find(station);
     resolved.push_back(it == scan_at_station.end() ? std::string() : it->second);
   }
+  std::vector<std::string> merged_names;
+  for (const auto& [name, sim] : merged) merged_names.push_back(name);
+  std::sort(merged_names.begin(), merged_names.end());
   std::vector<PlannedSet> sets;
   for (double t_c : {1.0 / 16, 1.0 / 8, 1.0 / 4}) {
     PlannedSet set;
@@ -1021,19 +1039,24 @@ std::vector<PlannedSet> PlannedSets(const Workspace& workspace, const std::vecto
         set.scans.push_back(name);
       }
     }
-    set.measured = not_taken == 0 && set.num_scans > 0;
-    if (!set.measured) {
+    set.measured = not_taken == 0 && !set.scans.empty();
+    std::vector<std::string> sorted = set.scans;
+    std::sort(sorted.begin(), sorted.end());
+    set.own_merge = set.measured && sorted != merged_names;
+    const char* how = set.own_merge ? "merged by themselves" : "the fine merge of merged/";
+    if (not_taken > 0) {
       set.note = fmt::format("not measured: {} of its {} planned scans were not taken", not_taken,
                              set.num_scans);
+    } else if (set.num_scans == 0) {
+      set.note = "not measured: no scan planned";
+    } else if (set.scans.empty()) {
+      set.note =
+          fmt::format("not measured: registration left out its planned scans ({})", left_out);
+    } else if (left_out.empty()) {
+      set.note = fmt::format("the {} planned scans, {}", set.num_scans, how);
     } else {
-      set.note = fmt::format("the {} planned scans, as merged with all {} present", set.num_scans,
-                             merged.size());
-      if (!left_out.empty()) {
-        set.note = fmt::format(
-            "{} of the {} planned scans, as merged with all {} present ({} left out by "
-            "registration)",
-            set.scans.size(), set.num_scans, merged.size(), left_out);
-      }
+      set.note = fmt::format("{} of the {} planned scans, {} ({} left out by registration)",
+                             set.scans.size(), set.num_scans, how, left_out);
     }
     sets.push_back(set);
   }
@@ -1296,7 +1319,7 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
     const ScanPoses fine_scans = ReadMergedScans(workspace);
     const CoarseScans coarse = ReadCoarseScans(workspace);
 
-    json report = {{"format", "scanmerge-eval-2"}};
+    json report = {{"format", "scanmerge-eval-3"}};
     report["coarse_fallbacks"] = coarse.without_ransac;
     report["merge_start"] = ToString(options.merge.start);
     report["merge_omega_from"] = ToString(options.merge.omega_from);
@@ -1305,27 +1328,42 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
     std::vector<Method> methods = {
         {"coarse", "Baseline: Coarse", &sparse, coarse.ransac},
         {"coarse_refined", "Coarse + reprojection", &sparse, coarse.refined}};
-    // The baselines and the omega sweep are independent solves of the same inputs: one per
-    // thread (each Ceres solve single-threaded, so the results do not depend on the count).
-    std::optional<MergeInputs> inputs;
-    if (options.baselines || options.omega_sweep) inputs = LoadMergeInputs(workspace);
+    const std::vector<ScanEntry> scan_entries = ListScans(workspace);
+    const std::vector<PlannedSet> planned = PlannedSets(workspace, scan_entries, fine_scans);
+    const bool completeness = options.completeness && truth.gt_sampling && !truth.mesh.empty();
+    // Each t_c whose scans are not those of merged/ gets a merge of its own scans (one per scan
+    // set).
+    std::map<std::vector<std::string>, size_t> own_merge_of;  // scans -> index among own merges
+    std::vector<std::vector<std::string>> own_merge_scans;
+    for (const PlannedSet& p : planned) {
+      if (!completeness || !p.own_merge) continue;
+      if (own_merge_of.emplace(p.scans, own_merge_scans.size()).second) {
+        own_merge_scans.push_back(p.scans);
+      }
+    }
+    // The baselines, the omega sweep and those merges are independent solves of the same inputs:
+    // one per thread (each Ceres solve single-threaded, so the results do not depend on the count).
     const std::pair<MergeBaseline, Method> baselines[] = {
         {MergeBaseline::kSimilarityIcp, {"similarity_icp", "Knapitsch et al.", nullptr, {}}},
         {MergeBaseline::kPointToPlaneIcp, {"point_to_plane_icp", "Schöps et al.", nullptr, {}}}};
     const size_t num_baselines = options.baselines ? std::size(baselines) : 0;
     const size_t num_sweep = options.omega_sweep ? options.omega_lg.size() : 0;
-    std::vector<MergeResult> results(num_baselines + num_sweep);
+    const size_t first_own_merge = num_baselines + num_sweep;
+    std::vector<MergeResult> results(first_own_merge + own_merge_scans.size());
     if (!results.empty()) {
-      geom::Progress progress("eval: baselines and omega sweep", results.size());
+      const MergeInputs inputs = LoadMergeInputs(workspace);
+      geom::Progress progress("eval: baselines, omega sweep and merges per t_c", results.size());
       render::ParallelFor(results.size(), render::ResolveThreads(options.threads), [&](size_t job) {
+        MergeOptions m = options.merge;
+        m.solver.show_progress = false;
         if (job < num_baselines) {
-          results[job] = ComputeBaseline(*inputs, baselines[job].first, options.merge);
-        } else {
-          MergeOptions m = options.merge;
+          results[job] = ComputeBaseline(inputs, baselines[job].first, m);
+        } else if (job < first_own_merge) {
           m.solver.omega = -1.0;
           m.solver.cost_ratio = std::pow(10.0, options.omega_lg[job - num_baselines]);
-          m.solver.show_progress = false;
-          results[job] = ComputeMerge(*inputs, m);
+          results[job] = ComputeMerge(inputs, m);
+        } else {
+          results[job] = ComputeMerge(ScansOnly(inputs, own_merge_scans[job - first_own_merge]), m);
         }
         progress.Add();
       });
@@ -1341,7 +1379,6 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
     // The laser points of every scan the truth knows, in their own frames: which reference
     // points each saw, and the clouds of the completeness.
     std::map<std::string, std::vector<Eigen::Vector3f>> points_in_scan;
-    const std::vector<ScanEntry> scan_entries = ListScans(workspace);
     for (const ScanEntry& entry : scan_entries) {
       if (truth.world_from_scan.count(entry.name)) {
         points_in_scan[entry.name] = LoadScan(entry).points.xyz;
@@ -1430,7 +1467,6 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
                          {"merged_sfm_per_metre", fine_scans.front().second.scale}};
     }
 
-    const std::vector<PlannedSet> planned = PlannedSets(workspace, scan_entries, fine_scans);
     json planning = json::array();
     for (const PlannedSet& p : planned) {
       planning.push_back({{"t_c", p.t_c},
@@ -1438,33 +1474,33 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
                           {"num_scans", p.num_scans},
                           {"scans", p.scans},
                           {"measured", p.measured},
-                          {"note", p.note}});
+                          {"note", p.note},
+                          {"own_merge", p.own_merge}});
+      auto it = own_merge_of.find(p.scans);
+      if (p.own_merge && it != own_merge_of.end()) {
+        const MergeResult& r = results[first_own_merge + it->second];
+        planning.back()["merge"] = {{"omega", r.summary.omega},
+                                    {"iterations", r.summary.num_iterations}};
+      }
     }
     report["planning"] = planning;
 
-    if (options.completeness && truth.gt_sampling && !truth.mesh.empty()) {
-      std::map<std::string, geom::Sim3> world_from_scan;
-      for (const auto& [name, sim] : fine_scans) {
-        world_from_scan[name] = fine_poses.world_from_sfm * sim;
-      }
-      std::map<std::string, std::vector<Eigen::Vector3f>> laser;
-      for (const auto& [name, sim] : world_from_scan) {
-        auto it = points_in_scan.find(name);
-        if (it == points_in_scan.end()) {
-          throw Error(workspace.scans().string(), name, "merged scan not found");
-        }
-        std::vector<Eigen::Vector3f>& points = laser[name];
-        points.reserve(it->second.size());
-        for (const Eigen::Vector3f& p : it->second) {
-          points.push_back((sim * p.cast<double>()).cast<float>());
-        }
-      }
-      const std::vector<Eigen::Vector3f> fine_ground =
-          GroundSfmPoints(fine_model, truth, fine_poses.world_from_sfm);
-      auto ours = [&](const std::vector<std::string>& scans) {
-        std::vector<Eigen::Vector3f> cloud = fine_ground;
-        for (const std::string& name : scans) {
-          cloud.insert(cloud.end(), laser[name].begin(), laser[name].end());
+    if (completeness) {
+      // The merged SfM points seen from the ground and the laser points of its scans, placed
+      // in the world by the best similarity of the model's cameras.
+      auto merged_cloud = [&](const geom::Reconstruction& model, const ScanPoses& scans,
+                              const geom::Sim3& world_from_sfm) {
+        std::vector<Eigen::Vector3f> cloud = GroundSfmPoints(model, truth, world_from_sfm);
+        for (const auto& [name, sfm_from_scan] : scans) {
+          auto it = points_in_scan.find(name);
+          if (it == points_in_scan.end()) {
+            throw Error(workspace.scans().string(), name, "merged scan not found");
+          }
+          const geom::Sim3 world_from_scan = world_from_sfm * sfm_from_scan;
+          cloud.reserve(cloud.size() + it->second.size());
+          for (const Eigen::Vector3f& p : it->second) {
+            cloud.push_back((world_from_scan * p.cast<double>()).cast<float>());
+          }
         }
         return cloud;
       };
@@ -1492,7 +1528,11 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
                     {},
                     {},
                     {}});
+      // The merge each method's cloud comes from; none for the images alone.
+      std::vector<const MergeResult*> own_merge(cm.size(), nullptr);
       for (const PlannedSet& p : planned) {
+        own_merge.push_back(p.own_merge ? &results[first_own_merge + own_merge_of.at(p.scans)]
+                                        : nullptr);
         cm.push_back({"ours_tc_" + p.label,
                       "Ours (t_c=" + p.label + ")",
                       p.measured,
@@ -1508,7 +1548,8 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
       const double voxel_size = tau / 2;
       const std::vector<Eigen::Vector3f> image_cloud =
           GroundSfmPoints(sparse, truth, coarse_poses.world_from_sfm);
-      // Methods with the same scans (t_c = 1/8 often is every scan present) share one cloud.
+      // Methods with the same scans (t_c = 1/8 often is every scan present) share one cloud;
+      // so do two t_c whose own merges are of the same scans.
       std::vector<std::vector<Eigen::Vector3f>> clouds;
       std::vector<size_t> cloud_of(cm.size(), 0);
       std::map<std::pair<bool, std::vector<std::string>>, size_t> cloud_index;
@@ -1520,9 +1561,18 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
         const auto [it, inserted] =
             cloud_index.emplace(std::pair{image_only, scans}, clouds.size());
         cloud_of[i] = it->second;
-        if (inserted) {
-          clouds.push_back(
-              VoxelDownsample(image_only ? image_cloud : ours(cm[i].scans), voxel_size));
+        if (!inserted) continue;
+        if (image_only) {
+          clouds.push_back(VoxelDownsample(image_cloud, voxel_size));
+        } else if (const MergeResult* merge = own_merge[i]) {
+          const ScanPoses poses = PosesOf(*merge);
+          const geom::Sim3 world_from_sfm =
+              ComputePoseErrors(merge->reconstruction, poses, truth).world_from_sfm;
+          clouds.push_back(VoxelDownsample(
+              merged_cloud(merge->reconstruction, poses, world_from_sfm), voxel_size));
+        } else {
+          clouds.push_back(VoxelDownsample(
+              merged_cloud(fine_model, fine_scans, fine_poses.world_from_sfm), voxel_size));
         }
       }
       int present_cloud = -1;

@@ -37,7 +37,8 @@ using testing::WriteText;
 //
 // Fine (merged/): both scans exact, reference point 1 lifted 0.4 SfM units = 0.2 m off the plane.
 // Coarse (coarse/): scan A's translation off by 0.6 SfM units = 0.3 m, scan B exact, the model
-// exact; A's RANSAC model 0.6 m off, B without one.
+// exact; A's RANSAC model 0.6 m off, B without one. Matches (matches/): each scan tied to the two
+// reference points on it, so that a t_c planning one scan can merge it alone.
 class EvalStageTest : public ::testing::Test {
  protected:
   static constexpr double kScale = 2.0;
@@ -46,7 +47,7 @@ class EvalStageTest : public ::testing::Test {
   void SetUp() override {
     root_ = temp_.path() / "ws";
     fs::create_directories(root_);
-    for (const char* folder : {"truth", "scans", "coarse", "merged", "plan", "sparse"}) {
+    for (const char* folder : {"truth", "scans", "coarse", "matches", "merged", "plan", "sparse"}) {
       fs::create_directories(root_ / folder);
     }
     sfm_from_world_ =
@@ -171,6 +172,7 @@ class EvalStageTest : public ::testing::Test {
     return points;
   }
 
+  inline static const geom::Camera kCamera = geom::Camera::Pinhole(1, 640, 480, 500, 500, 320, 240);
   inline static const std::vector<Eigen::Vector3d> kCentres = {
       {0.5, -2, 1.6}, {3.5, -2, 1.7}, {2, 6, 1.5}, {2, 2, 30}};
 
@@ -179,10 +181,18 @@ class EvalStageTest : public ::testing::Test {
     return geom::Rigid3(q, -(q * kCentres[i]));
   }
 
+  // Where image i observes point `id`: its true projection, a few tenths of a pixel off (so that
+  // a merge has a reprojection cost to balance).
+  Eigen::Vector2d PixelOf(size_t i, uint64_t id) const {
+    const Eigen::Vector3d world = id == 5 ? Eigen::Vector3d(2, 2, 30) : references_[id - 1].world;
+    return kCamera.ImgFromCam(TrueCamera(i) * world) +
+           0.3 * Eigen::Vector2d(std::sin(7.0 * id + i), std::cos(5.0 * id + i));
+  }
+
   // The SfM model: ground images 0..2 see the reference points, the aerial image 3 sees point 5.
   geom::Reconstruction Model(const Eigen::Vector3d& lift_point1) const {
     geom::Reconstruction model;
-    model.cameras.Add(1, geom::Camera::Pinhole(1, 640, 480, 500, 500, 320, 240));
+    model.cameras.Add(1, kCamera);
     for (size_t i = 0; i < kCentres.size(); ++i) {
       geom::Image image;
       image.image_id = static_cast<uint32_t>(i + 1);
@@ -199,7 +209,7 @@ class EvalStageTest : public ::testing::Test {
         geom::Image* image = model.images.Find(image_id);
         point.track.push_back({image_id, static_cast<uint32_t>(image->points2D.size())});
         geom::Point2D p2;
-        p2.xy = {100.0 + id, 200.0};
+        p2.xy = PixelOf(image_id - 1, id);
         p2.point3D_id = id;
         image->points2D.push_back(p2);
       }
@@ -248,6 +258,36 @@ class EvalStageTest : public ::testing::Test {
       scans.push_back({{"name", name}, {"sfm_from_scan", Sim3ToJson(Exact(world_from_scan))}});
       CoarseRegistration coarse;
       coarse.scan = name;
+      // The scan's ties: the reference points on its laser points (A: pairs 1, 2; B: 3, 4), each
+      // seen in the first ground image it lies in front of, the laser side within half a
+      // millimetre.
+      ScanMatches matches;
+      matches.scan = name;
+      const geom::Rigid3 scan_from_world =
+          (std::string(name) == "A" ? world_from_a_ : world_from_b_).Inverse();
+      for (const ReferencePair& p : references_) {
+        const int i = static_cast<int>(std::lround((p.world.x() - 0.025) / 0.05));
+        const int j = static_cast<int>(std::lround((p.world.y() - 0.025) / 0.05));
+        const bool in_a = i < kGrid / 2;
+        if (in_a != (std::string(name) == "A")) continue;
+        Correspondence c;
+        c.view = "face_px";
+        for (size_t k = 0; k < 3 && c.image_id < 0; ++k) {
+          if ((TrueCamera(k) * p.world).z() > 0) c.image_id = static_cast<int64_t>(k + 1);
+        }
+        ASSERT_GE(c.image_id, 1) << p.point3D_id;
+        c.xy_captured = PixelOf(c.image_id - 1, p.point3D_id);
+        c.laser_index = in_a ? j * (kGrid / 2) + i : j * (kGrid / 2) + (i - kGrid / 2);
+        c.point_in_scan = scan_from_world * p.world + Eigen::Vector3d(0.0005, -0.0003, 0.0002);
+        c.point_in_sfm = sfm_from_world_ * p.world;
+        c.source = SfmPointSource::kTrack;
+        c.point3D_id = static_cast<int64_t>(p.point3D_id);
+        c.range = c.point_in_scan.norm();
+        coarse.inliers_ground.push_back(static_cast<int>(matches.correspondences.size()));
+        matches.correspondences.push_back(c);
+      }
+      coarse.correspondences = static_cast<int>(matches.correspondences.size());
+      WriteScanMatches(root_ / "matches" / (std::string(name) + ".json"), matches);
       coarse.status = CoarseStatus::kRegistered;
       coarse.sfm_from_scan = Exact(world_from_scan);
       // RANSAC + Umeyama alone: A twice as far off as its refined pose, B without a model.
@@ -276,6 +316,19 @@ class EvalStageTest : public ::testing::Test {
     }
     WriteJsonFile(root_ / "plan" / "stations.json",
                   {{"format", "scanmerge-plan-1"}, {"selected", selected}});
+  }
+
+  // A third scan, taken at image 2's station, that registration left out.
+  void WriteLeftOutScanC() {
+    geom::PointCloud c;
+    c.xyz.emplace_back(0.0f, 0.0f, 0.0f);
+    geom::WritePly((root_ / "scans" / "C.ply").string(), c);
+    WriteJsonFile(root_ / "scans" / "C.json", {{"format", "scanmerge-scan-1"}, {"station", 2}});
+    CoarseRegistration coarse;
+    coarse.scan = "C";
+    coarse.status = CoarseStatus::kLeftOut;
+    coarse.reason = "no correspondences";
+    WriteCoarseRegistration(root_ / "coarse" / "C.json", coarse);
   }
 
   EvalOptions Options() const {
@@ -534,16 +587,25 @@ TEST_F(EvalStageTest, StageWritesTheReportWithKnownValues) {
   EXPECT_DOUBLE_EQ(ours["indoor"]["recall"].get<double>(), indoor_recall);
   EXPECT_NEAR(indoor_recall, 0.25, 0.02);  // B's quarter and a 4 cm rim
   EXPECT_EQ(ours["indoor"]["num_ground_truth"].get<size_t>(), indoor_voxels);
-  // t_c = 1/16: scan B only (planned first), plus the SfM points: 800 + point 2.
+  // t_c = 1/16: scan B only (planned first), merged by itself from sparse/, where point 1 is on
+  // the plane: 802 voxels (B's 800, which hold points 3 and 4, and points 1 and 2), every one
+  // within τ (merged/'s lifted point 1 would make it 801 / 802). The merge moves them by a
+  // millimetre or less.
   const json& tc16 = method("ours_tc_1/16");
   EXPECT_TRUE(tc16["measured"].get<bool>());
   EXPECT_EQ(tc16["scans"], json::array({"B"}));
-  std::vector<Eigen::Vector3d> b_and_fine = LaserPoints(false, true);
-  b_and_fine.insert(b_and_fine.end(), fine_points.begin(), fine_points.end());
-  EXPECT_DOUBLE_EQ(tc16["all"]["recall"].get<double>(), Recall(b_and_fine, Half::kAll).first);
-  EXPECT_DOUBLE_EQ(tc16["all"]["precision"].get<double>(), 801.0 / 802.0);
+  EXPECT_NE(tc16["note"].get<std::string>().find("merged by themselves"), std::string::npos)
+      << tc16["note"];
+  std::vector<Eigen::Vector3d> b_and_sfm = LaserPoints(false, true);
+  b_and_sfm.insert(b_and_sfm.end(), references.begin(), references.end());
+  EXPECT_NEAR(tc16["all"]["recall"].get<double>(), Recall(b_and_sfm, Half::kAll).first, 1e-3);
+  EXPECT_DOUBLE_EQ(tc16["all"]["precision"].get<double>(), 1.0);
+  EXPECT_EQ(tc16["all"]["num_reconstruction"].get<size_t>(), 802u);
+  // t_c = 1/8 plans both scans: merged/ itself.
   const json& tc8 = method("ours_tc_1/8");
   EXPECT_TRUE(tc8["measured"].get<bool>());
+  EXPECT_NE(tc8["note"].get<std::string>().find("the fine merge of merged/"), std::string::npos)
+      << tc8["note"];
   EXPECT_DOUBLE_EQ(tc8["all"]["fscore"].get<double>(), ours["all"]["fscore"].get<double>());
   // t_c = 1/4 needs a third scan the workspace lacks.
   const json& tc4 = method("ours_tc_1/4");
@@ -552,6 +614,10 @@ TEST_F(EvalStageTest, StageWritesTheReportWithKnownValues) {
   EXPECT_FALSE(tc4.contains("all"));
   ASSERT_EQ(report["planning"].size(), 3u);
   EXPECT_EQ(report["planning"][1]["num_scans"].get<int>(), 2);
+  EXPECT_TRUE(report["planning"][0]["own_merge"].get<bool>());
+  EXPECT_GT(report["planning"][0]["merge"]["omega"].get<double>(), 0.0);
+  EXPECT_FALSE(report["planning"][1]["own_merge"].get<bool>());
+  EXPECT_FALSE(report["planning"][1].contains("merge"));
 
   // Poses: the sparse model is exact, scan A's coarse pose 0.3 m off; the fine scans exact.
   EXPECT_NEAR(report["poses"]["coarse_refined"]["position_max"].get<double>(), 0.0, 1e-9);
@@ -654,10 +720,7 @@ TEST_F(EvalStageTest, BadInputNamesTheFileAndWritesNothing) {
 TEST_F(EvalStageTest, PlannedScanLeftOutByRegistrationIsMeasuredWithout) {
   // The third planned station's scan was taken but is not in the merge: t_c = 1/4 is the method's
   // result without it, and says so.
-  geom::PointCloud c;
-  c.xyz.emplace_back(0.0f, 0.0f, 0.0f);
-  geom::WritePly((root_ / "scans" / "C.ply").string(), c);
-  WriteJsonFile(root_ / "scans" / "C.json", {{"format", "scanmerge-scan-1"}, {"station", 2}});
+  WriteLeftOutScanC();
   EvalSummary summary;
   ASSERT_EQ(RunEvalStage(Workspace(root_), Options(), false, &summary), StageOutcome::kRan);
   const json* tc4 = nullptr;
@@ -669,6 +732,29 @@ TEST_F(EvalStageTest, PlannedScanLeftOutByRegistrationIsMeasuredWithout) {
   EXPECT_EQ((*tc4)["scans"], json::array({"B", "A"}));
   EXPECT_NE((*tc4)["note"].get<std::string>().find("C left out by registration"), std::string::npos)
       << (*tc4)["note"];
+}
+
+TEST_F(EvalStageTest, PlanWhoseScansAllFailedRegistrationIsNotMeasured) {
+  // The plan puts scan C's station first; registration left C out, so t_c = 1/16 has no result
+  // to measure, 1/8 is B merged by itself and 1/4 both merged scans: merged/.
+  WriteLeftOutScanC();
+  json selected = json::array();
+  for (int k : {2, 0, 1}) selected.push_back({{"images", json::array({ImageName(k)})}});
+  WriteJsonFile(root_ / "plan" / "stations.json",
+                {{"format", "scanmerge-plan-1"}, {"selected", selected}});
+  EvalSummary summary;
+  ASSERT_EQ(RunEvalStage(Workspace(root_), Options(), false, &summary), StageOutcome::kRan);
+  const json& planning = summary.report["planning"];
+  ASSERT_EQ(planning.size(), 3u);
+  EXPECT_FALSE(planning[0]["measured"].get<bool>());
+  EXPECT_EQ(planning[0]["note"], "not measured: registration left out its planned scans (C)");
+  EXPECT_TRUE(planning[1]["measured"].get<bool>());
+  EXPECT_TRUE(planning[1]["own_merge"].get<bool>());
+  EXPECT_EQ(planning[1]["scans"], json::array({"B"}));
+  EXPECT_EQ(planning[1]["note"],
+            "1 of the 2 planned scans, merged by themselves (C left out by registration)");
+  EXPECT_FALSE(planning[2]["own_merge"].get<bool>());
+  EXPECT_EQ(planning[2]["scans"], json::array({"B", "A"}));
 }
 
 TEST_F(EvalStageTest, MissingMergeAndMalformedPlanAreErrors) {
