@@ -7,6 +7,7 @@
 #include <stdexcept>
 #include <string>
 
+#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include "app/commands.h"
@@ -14,6 +15,7 @@
 #include "pipeline/plan_evaluation.h"
 #include "pipeline/plan_stage.h"
 #include "pipeline/run_pipeline.h"
+#include "pipeline/tc_experiment.h"
 #include "sim/world.h"
 
 namespace scanmerge::app {
@@ -113,7 +115,33 @@ void RegisterRunCommands(CLI::App& app, CommandRegistry* registry) {
   demo->add_option("--tc", demo_args->tc, tc_help)->capture_default_str();
   registry->Add(demo, [demo_args] {
     const fs::path assets = AssetsDir(demo_args->assets);
-    const pipeline::PipelineOptions options = DefaultOptions(assets, false, demo_args->tc);
+    pipeline::PipelineOptions options = DefaultOptions(assets, false, demo_args->tc);
+    // Table reconstruction's larger t_c, each planned, scanned and merged in an experiment
+    // workspace of its own before eval reads them.
+    options.before_eval = [base = options](const pipeline::Workspace& workspace) {
+      for (double t_c : pipeline::kReconstructionTableTcs) {
+        if (t_c <= base.plan.coverage_threshold * (1 + 1e-9)) continue;
+        const fs::path root = pipeline::TcExperimentRoot(workspace, t_c);
+        std::printf("demo: Table reconstruction's t_c = %g, planned, scanned and merged in %s\n",
+                    t_c, root.string().c_str());
+        pipeline::PipelineOptions experiment = base;
+        experiment.on_stage = [t_c](int index, int count, const std::string& stage) {
+          std::printf("t_c = %g: run %d/%d: %s\n", t_c, index, count, stage.c_str());
+          std::fflush(stdout);
+        };
+        const pipeline::PipelineSummary summary =
+            pipeline::RunTcExperiment(workspace, t_c, experiment);
+        for (const std::string& line : summary.lines)
+          std::printf("t_c = %g: %s\n", t_c, line.c_str());
+        std::string timings;
+        double total = 0.0;
+        for (const pipeline::StageTiming& stage : summary.stages) {
+          timings += fmt::format("{} {:.1f} s, ", stage.stage, stage.seconds);
+          total += stage.seconds;
+        }
+        std::printf("t_c = %g: %stotal %.1f s\n", t_c, timings.c_str(), total);
+      }
+    };
     const auto start = std::chrono::steady_clock::now();
     std::printf("demo: sim --scale %s\n", demo_args->scale.c_str());
     std::fflush(stdout);
@@ -128,10 +156,12 @@ void RegisterRunCommands(CLI::App& app, CommandRegistry* registry) {
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const pipeline::Workspace workspace(demo_args->workspace);
     PrintPipeline(pipeline::RunPipeline(workspace, options));
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     std::printf(
-        "demo: sim took %.1f s; the workspace is %s (report: eval/report.md, "
+        "demo: took %.1f s, sim %.1f s; the workspace is %s (report: eval/report.md, "
         "export/scene.glb, export/report.html)\n",
-        sim_seconds, demo_args->workspace.c_str());
+        seconds, sim_seconds, demo_args->workspace.c_str());
     return 0;
   });
 }

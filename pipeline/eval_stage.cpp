@@ -27,6 +27,7 @@
 #include "pipeline/plan_evaluation.h"
 #include "pipeline/scan_set.h"
 #include "pipeline/surface_visibility.h"
+#include "pipeline/tc_experiment.h"
 #include "pipeline/truth_csv.h"
 #include "render/image_io.h"
 #include "render/parallel.h"
@@ -918,6 +919,10 @@ struct PlannedSet {
   // Measured with a merge of its own scans alone, as the paper plans, scans and merges at each
   // t_c; false where they are every scan of merged/.
   bool own_merge = false;
+  // Measured in the t_c experiment's workspace instead (none of the above scans are this
+  // workspace's then): its root, and its merged/scans.json.
+  fs::path experiment;
+  ScanPoses experiment_scans;
   std::string note;
 };
 
@@ -990,31 +995,34 @@ std::string FractionLabel(double t_c) {
   return fmt::format("{:g}", t_c);
 }
 
+// The scan taken at each planned station, in plan order ("" where none was). The simulator's
+// sidecars name the station a scan was taken at; the plan's stations are mapped to the same ids
+// through their images (truth/cameras.json).
+std::vector<std::string> PlannedScanNames(const Workspace& workspace) {
+  std::map<int64_t, std::string> scan_at_station;
+  for (const ScanEntry& entry : ListScans(workspace)) {
+    if (entry.station) scan_at_station[*entry.station] = entry.name;
+  }
+  std::vector<std::string> names;
+  for (int station : PlannedWorldStations(workspace)) {
+    auto it = scan_at_station.find(station);
+    names.push_back(it == scan_at_station.end() ? std::string() : it->second);
+  }
+  return names;
+}
+
 // A planned scan that was taken but that registration left out counts as the method's result
-// without it (the note names it); a planned scan never taken leaves its t_c unmeasured, and so
-// does a plan none of whose scans registered.
-std::vector<PlannedSet> PlannedSets(const Workspace& workspace, const std::vector<ScanEntry>& scans,
-                                    const ScanPoses& merged) {
+// without it (the note names it). A t_c with a planned scan not taken is measured in its
+// experiment's workspace (pipeline/tc_experiment.h) where that has a merge, and is not measured
+// otherwise; so is a plan none of whose scans registered.
+std::vector<PlannedSet> PlannedSets(const Workspace& workspace, const ScanPoses& merged) {
   const fs::path coverage = workspace.plan() / "coverage.csv";
   const fs::path stations_path = workspace.plan() / "stations.json";
   if (!fs::exists(coverage) || !fs::exists(stations_path)) return {};
   const std::vector<std::pair<double, int>> rows = ReadCoverageCsv(coverage);
-  // The simulator's sidecars name the station a scan was taken at; the plan's stations are mapped
-  // to the same ids through their images (truth/cameras.json).
-  std::map<int64_t, std::string> scan_at_station;
-  for (const ScanEntry& entry : scans) {
-    if (entry.station) scan_at_station[*entry.station] = entry.name;
-  }
-  std::vector<std::string> resolved;
-  for (int station : PlannedWorldStations(workspace)) {
-    auto it = scan_at_station.find(station);
-    resolved.push_back(it == scan_at_station.end() ? std::string() : it->second);
-  }
-  std::vector<std::string> merged_names;
-  for (const auto& [name, sim] : merged) merged_names.push_back(name);
-  std::sort(merged_names.begin(), merged_names.end());
+  const std::vector<std::string> planned = PlannedScanNames(workspace);
   std::vector<PlannedSet> sets;
-  for (double t_c : {1.0 / 16, 1.0 / 8, 1.0 / 4}) {
+  for (double t_c : kReconstructionTableTcs) {
     PlannedSet set;
     set.t_c = t_c;
     set.label = FractionLabel(t_c);
@@ -1026,24 +1034,42 @@ std::vector<PlannedSet> PlannedSets(const Workspace& workspace, const std::vecto
       sets.push_back(set);
       continue;
     }
-    int not_taken = 0;
+    // The set's scans among `names` (plan order) merged in `in`; counts those not taken.
     std::string left_out;
-    for (int k = 0; k < set.num_scans; ++k) {
-      const std::string name = k < static_cast<int>(resolved.size()) ? resolved[k] : "";
-      if (name.empty()) {
-        ++not_taken;
-      } else if (std::none_of(merged.begin(), merged.end(),
-                              [&](const auto& scan) { return scan.first == name; })) {
-        left_out += (left_out.empty() ? "" : ", ") + name;
-      } else {
-        set.scans.push_back(name);
+    auto resolve = [&](const std::vector<std::string>& names, const ScanPoses& in) {
+      set.scans.clear();
+      left_out.clear();
+      int not_taken = 0;
+      for (int k = 0; k < set.num_scans; ++k) {
+        const std::string name = k < static_cast<int>(names.size()) ? names[k] : "";
+        if (name.empty()) {
+          ++not_taken;
+        } else if (std::none_of(in.begin(), in.end(),
+                                [&](const auto& scan) { return scan.first == name; })) {
+          left_out += (left_out.empty() ? "" : ", ") + name;
+        } else {
+          set.scans.push_back(name);
+        }
       }
+      return not_taken;
+    };
+    int not_taken = resolve(planned, merged);
+    std::string how = "the fine merge of merged/";
+    const Workspace experiment(TcExperimentRoot(workspace, t_c));
+    if (not_taken > 0 && fs::exists(experiment.merged() / "scans.json")) {
+      set.experiment = experiment.root();
+      set.experiment_scans = ReadMergedScans(experiment);
+      not_taken = resolve(PlannedScanNames(experiment), set.experiment_scans);
+      how = fmt::format("merged by themselves in {}",
+                        fs::relative(experiment.root(), workspace.root()).generic_string());
     }
     set.measured = not_taken == 0 && !set.scans.empty();
-    std::vector<std::string> sorted = set.scans;
+    std::vector<std::string> sorted = set.scans, merged_names;
     std::sort(sorted.begin(), sorted.end());
-    set.own_merge = set.measured && sorted != merged_names;
-    const char* how = set.own_merge ? "merged by themselves" : "the fine merge of merged/";
+    for (const auto& [name, sim] : merged) merged_names.push_back(name);
+    std::sort(merged_names.begin(), merged_names.end());
+    set.own_merge = set.measured && set.experiment.empty() && sorted != merged_names;
+    if (set.own_merge) how = "merged by themselves";
     if (not_taken > 0) {
       set.note = fmt::format("not measured: {} of its {} planned scans were not taken", not_taken,
                              set.num_scans);
@@ -1308,7 +1334,7 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
   StageSpec spec;
   spec.name = "eval";
   spec.parameters = options.ToJson();
-  spec.inputs = {"sparse", "scans", "coarse", "matches", "merged", "plan", "truth"};
+  spec.inputs = {"sparse", "scans", "coarse", "matches", "merged", "plan", "truth", "experiments"};
   spec.output = "eval";
   return RunStage(workspace, spec, force, [&](const fs::path& staging) {
     EvalTruth truth = LoadEvalTruth(workspace);
@@ -1329,7 +1355,7 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
         {"coarse", "Baseline: Coarse", &sparse, coarse.ransac},
         {"coarse_refined", "Coarse + reprojection", &sparse, coarse.refined}};
     const std::vector<ScanEntry> scan_entries = ListScans(workspace);
-    const std::vector<PlannedSet> planned = PlannedSets(workspace, scan_entries, fine_scans);
+    const std::vector<PlannedSet> planned = PlannedSets(workspace, fine_scans);
     const bool completeness = options.completeness && truth.gt_sampling && !truth.mesh.empty();
     // Each t_c whose scans are not those of merged/ gets a merge of its own scans (one per scan
     // set).
@@ -1476,6 +1502,10 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
                           {"measured", p.measured},
                           {"note", p.note},
                           {"own_merge", p.own_merge}});
+      if (!p.experiment.empty()) {
+        planning.back()["experiment"] =
+            fs::relative(p.experiment, workspace.root()).generic_string();
+      }
       auto it = own_merge_of.find(p.scans);
       if (p.own_merge && it != own_merge_of.end()) {
         const MergeResult& r = results[first_own_merge + it->second];
@@ -1489,13 +1519,12 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
       // The merged SfM points seen from the ground and the laser points of its scans, placed
       // in the world by the best similarity of the model's cameras.
       auto merged_cloud = [&](const geom::Reconstruction& model, const ScanPoses& scans,
-                              const geom::Sim3& world_from_sfm) {
+                              const geom::Sim3& world_from_sfm, const fs::path& scans_folder,
+                              const std::map<std::string, std::vector<Eigen::Vector3f>>& points) {
         std::vector<Eigen::Vector3f> cloud = GroundSfmPoints(model, truth, world_from_sfm);
         for (const auto& [name, sfm_from_scan] : scans) {
-          auto it = points_in_scan.find(name);
-          if (it == points_in_scan.end()) {
-            throw Error(workspace.scans().string(), name, "merged scan not found");
-          }
+          auto it = points.find(name);
+          if (it == points.end()) throw Error(scans_folder.string(), name, "merged scan not found");
           const geom::Sim3 world_from_scan = world_from_sfm * sfm_from_scan;
           cloud.reserve(cloud.size() + it->second.size());
           for (const Eigen::Vector3f& p : it->second) {
@@ -1528,11 +1557,14 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
                     {},
                     {},
                     {}});
-      // The merge each method's cloud comes from; none for the images alone.
+      // The merge each method's cloud comes from where it is not merged/'s (none for the images
+      // alone): its own, or its experiment's.
       std::vector<const MergeResult*> own_merge(cm.size(), nullptr);
+      std::vector<const PlannedSet*> experiment_of(cm.size(), nullptr);
       for (const PlannedSet& p : planned) {
         own_merge.push_back(p.own_merge ? &results[first_own_merge + own_merge_of.at(p.scans)]
                                         : nullptr);
+        experiment_of.push_back(p.experiment.empty() ? nullptr : &p);
         cm.push_back({"ours_tc_" + p.label,
                       "Ours (t_c=" + p.label + ")",
                       p.measured,
@@ -1552,14 +1584,17 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
       // so do two t_c whose own merges are of the same scans.
       std::vector<std::vector<Eigen::Vector3f>> clouds;
       std::vector<size_t> cloud_of(cm.size(), 0);
-      std::map<std::pair<bool, std::vector<std::string>>, size_t> cloud_index;
+      // Keyed by where the scans were merged ("" here, else the experiment) and which.
+      std::map<std::pair<std::string, std::vector<std::string>>, size_t> cloud_index;
       for (size_t i = 0; i < cm.size(); ++i) {
         if (!cm[i].measured) continue;
         const bool image_only = cm[i].key == "image_only";
+        const PlannedSet* experiment = experiment_of[i];
         std::vector<std::string> scans = cm[i].scans;
         std::sort(scans.begin(), scans.end());
-        const auto [it, inserted] =
-            cloud_index.emplace(std::pair{image_only, scans}, clouds.size());
+        const std::string source =
+            image_only ? "images" : (experiment ? experiment->experiment.string() : "");
+        const auto [it, inserted] = cloud_index.emplace(std::pair{source, scans}, clouds.size());
         cloud_of[i] = it->second;
         if (!inserted) continue;
         if (image_only) {
@@ -1568,11 +1603,33 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
           const ScanPoses poses = PosesOf(*merge);
           const geom::Sim3 world_from_sfm =
               ComputePoseErrors(merge->reconstruction, poses, truth).world_from_sfm;
-          clouds.push_back(VoxelDownsample(
-              merged_cloud(merge->reconstruction, poses, world_from_sfm), voxel_size));
+          clouds.push_back(
+              VoxelDownsample(merged_cloud(merge->reconstruction, poses, world_from_sfm,
+                                           workspace.scans(), points_in_scan),
+                              voxel_size));
+        } else if (experiment != nullptr) {
+          // Placed by its cameras alone: truth/scans.json here lacks the experiment's own scans.
+          const Workspace there(experiment->experiment);
+          const geom::Reconstruction model =
+              geom::ReadColmapModel((there.merged() / "sparse").string());
+          const geom::Sim3 world_from_sfm =
+              ComputePoseErrors(model, ScanPoses(), truth).world_from_sfm;
+          std::map<std::string, std::vector<Eigen::Vector3f>> points;
+          for (const ScanEntry& entry : ListScans(there)) {
+            if (std::any_of(experiment->experiment_scans.begin(),
+                            experiment->experiment_scans.end(),
+                            [&](const auto& scan) { return scan.first == entry.name; })) {
+              points[entry.name] = LoadScan(entry).points.xyz;
+            }
+          }
+          clouds.push_back(VoxelDownsample(merged_cloud(model, experiment->experiment_scans,
+                                                        world_from_sfm, there.scans(), points),
+                                           voxel_size));
         } else {
-          clouds.push_back(VoxelDownsample(
-              merged_cloud(fine_model, fine_scans, fine_poses.world_from_sfm), voxel_size));
+          clouds.push_back(
+              VoxelDownsample(merged_cloud(fine_model, fine_scans, fine_poses.world_from_sfm,
+                                           workspace.scans(), points_in_scan),
+                              voxel_size));
         }
       }
       int present_cloud = -1;

@@ -22,6 +22,7 @@
 // and recall_fine.ply (Tanks-and-Temples-style error colours; one voxel per 5 cm cube).
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <map>
@@ -208,6 +209,9 @@ render::Image<geom::Rgb8> DrawLinePlot(const LinePlot& plot);
 
 // ---------------------------------------------------------------------------------------------
 // The stage.
+
+// The t_c of Table reconstruction's columns.
+inline constexpr std::array<double, 3> kReconstructionTableTcs = {1.0 / 16, 1.0 / 8, 1.0 / 4};
 
 struct EvalOptions {
   // Completeness threshold in metres; 0: the paper's 1 cm where the ground truth is dense enough

@@ -47,12 +47,12 @@ PipelineSummary RunPipeline(const Workspace& workspace, const PipelineOptions& o
   geom::RemoveStaleTemporaries(workspace.root().string());
   geom::RemoveStaleTemporaries(workspace.scans().string());
   PipelineSummary summary;
-  constexpr int kStages = 8;
+  const int num_stages = options.through_merge ? 6 : 8;
   int index = 0;
   // Runs one stage, timing it; `body` returns the outcome and its summary line.
   auto stage = [&](const char* name, const auto& body) {
     ++index;
-    if (options.on_stage) options.on_stage(index, kStages, name);
+    if (options.on_stage) options.on_stage(index, num_stages, name);
     const auto start = std::chrono::steady_clock::now();
     auto [outcome, line] = body();
     const double seconds =
@@ -92,6 +92,8 @@ PipelineSummary RunPipeline(const Workspace& workspace, const PipelineOptions& o
     const StageOutcome outcome = RunMergeStage(workspace, options.merge, options.force, &result);
     return std::pair(outcome, MergeLine(outcome, result));
   });
+  if (options.through_merge) return summary;
+  if (options.before_eval) options.before_eval(workspace);
   stage("eval", [&] {
     EvalSummary result;
     const StageOutcome outcome = RunEvalStage(workspace, options.eval, options.force, &result);

@@ -32,6 +32,9 @@ struct PipelineOptions {
   // Runs after `plan`, before `synth`: the field work. In the synthetic world the CLI simulates
   // the laser scans at the planned stations here; with real data scans/ is already there.
   std::function<void(const Workspace&)> after_plan;
+  // Runs after `merge`, before `eval`: the demo's t_c experiment (pipeline/tc_experiment.h).
+  std::function<void(const Workspace&)> before_eval;
+  bool through_merge = false;  // stop after `merge`: no eval, no export
   // Called once per stage as it starts ("3/8 synth"), for the caller's progress lines.
   std::function<void(int index, int count, const std::string& stage)> on_stage;
 };

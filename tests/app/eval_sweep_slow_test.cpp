@@ -1,8 +1,9 @@
-// The eval report of a whole `run` on the tiny synthetic world, checked against itself and the
+// The eval report of `demo` on the tiny synthetic world, checked against itself and the
 // merge stage: the ω sweep gets the cost ratios it asks for (r_c = C_S(ω) / C_R = 10^lg, ω in
 // proportion), its lg(r_c) = 0 entry is the merge stage's own solve (the same ω, the same RMS),
 // the adaptive ω's ranks count the entries that beat it, and the baselines are measured on the
-// same reference pairs. None of the figures is asserted: they are the experiment's outcome.
+// same reference pairs, and Table reconstruction's t_c = 1/4 comes from the demo's experiment
+// workspace. None of the figures is asserted: they are the experiment's outcome.
 #include <cmath>
 #include <filesystem>
 #include <string>
@@ -26,9 +27,8 @@ class EvalSweepSlow : public ::testing::Test {
     ws_ = fs::path(SCANMERGE_BINARY_DIR) / "test_tmp" / "EvalSweepSlow";
     fs::remove_all(ws_);
     int code = 0;
-    std::string out = testing::RunScanmerge("sim --scale tiny --out " + ws_.string(), &code);
-    ASSERT_EQ(code, 0) << out;
-    out = testing::RunScanmerge("--threads 2 run --workspace " + ws_.string(), &code);
+    const std::string out =
+        testing::RunScanmerge("--threads 2 demo --scale tiny --workspace " + ws_.string(), &code);
     ASSERT_EQ(code, 0) << out;
   }
   static void TearDownTestSuite() {
@@ -118,6 +118,48 @@ TEST_F(EvalSweepSlow, BaselinesAreMeasuredOnTheSamePairs) {
   EXPECT_NEAR(report["fine_over_coarse_refined"].get<double>(),
               merging["fine"]["rms"].get<double>() / merging["coarse_refined"]["rms"].get<double>(),
               1e-12);
+}
+
+TEST_F(EvalSweepSlow, LargerTcIsPlannedScannedAndMergedInItsExperiment) {
+  // The demo plans at t_c = 1/8; the 1/4 plan's extra scans are taken in experiments/tc_0.25 only.
+  const json report = Read("eval/report.json");
+  const json& planning = report["planning"];
+  ASSERT_EQ(planning.size(), 3u);
+  const json& quarter = planning[2];
+  ASSERT_EQ(quarter["label"], "1/4");
+  EXPECT_TRUE(quarter["measured"].get<bool>()) << quarter["note"];
+  EXPECT_NE(quarter["note"].get<std::string>().find("merged by themselves in experiments/tc_0.25"),
+            std::string::npos)
+      << quarter["note"];
+  const json experiment = Read("experiments/tc_0.25/merged/scans.json");
+  const json main = Read("merged/scans.json");
+  const json main_truth = Read("truth/scans.json");
+  const json experiment_truth = Read("experiments/tc_0.25/truth/scans.json");
+  EXPECT_GT(experiment_truth.size(), main_truth.size());
+  for (const json& scan : quarter["scans"]) {
+    bool merged_there = false;
+    for (const json& s : experiment["scans"]) merged_there |= s["name"] == scan;
+    EXPECT_TRUE(merged_there) << scan;
+    EXPECT_TRUE(experiment_truth.contains(scan.get<std::string>())) << scan;
+  }
+  // A scan only the experiment took is in neither the main merge nor the main truth.
+  int only_there = 0;
+  for (const auto& [name, value] : experiment_truth.items()) {
+    if (main_truth.contains(name)) continue;
+    ++only_there;
+    for (const json& s : main["scans"]) EXPECT_NE(s["name"], name);
+    EXPECT_FALSE(fs::exists(ws_ / "scans" / (name + ".ply"))) << name;
+  }
+  EXPECT_GT(only_there, 0);
+  const json& methods = report["completeness"]["methods"];
+  bool found = false;
+  for (const json& m : methods) {
+    if (m["key"] != "ours_tc_1/4") continue;
+    found = true;
+    EXPECT_TRUE(m["measured"].get<bool>());
+    EXPECT_GT(m["all"]["num_reconstruction"].get<int>(), 0);
+  }
+  EXPECT_TRUE(found);
 }
 
 }  // namespace

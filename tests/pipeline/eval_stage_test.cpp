@@ -17,6 +17,7 @@
 #include "pipeline/correspondences.h"
 #include "pipeline/json_io.h"
 #include "pipeline/plan_evaluation.h"
+#include "pipeline/tc_experiment.h"
 #include "render/image_io.h"
 #include "test_util.h"
 
@@ -732,6 +733,61 @@ TEST_F(EvalStageTest, PlannedScanLeftOutByRegistrationIsMeasuredWithout) {
   EXPECT_EQ((*tc4)["scans"], json::array({"B", "A"}));
   EXPECT_NE((*tc4)["note"].get<std::string>().find("C left out by registration"), std::string::npos)
       << (*tc4)["note"];
+}
+
+TEST_F(EvalStageTest, LargerPlanIsMeasuredInItsExperiment) {
+  // t_c = 1/4 plans a third scan the workspace lacks; its experiment (experiments/tc_0.25) took it
+  // (scan C: y in [2, 3) m of the indoor half) and merged all three exactly, from a model with
+  // point 1 on the plane. The column is that merge's: A, B and C, every point within τ.
+  const Workspace experiment = PrepareTcExperiment(Workspace(root_), 0.25);
+  const geom::Rigid3 world_from_c(
+      Eigen::Quaterniond(Eigen::AngleAxisd(2.0, Eigen::Vector3d::UnitZ())),
+      Eigen::Vector3d(3, 2.5, 1.5));
+  geom::PointCloud c;
+  std::vector<Eigen::Vector3d> c_points;
+  for (int j = kGrid / 2; j < 3 * kGrid / 4; ++j) {
+    for (int i = kGrid / 2; i < kGrid; ++i) {
+      c_points.push_back(GridPoint(i, j));
+      c.xyz.push_back((world_from_c.Inverse() * c_points.back()).cast<float>());
+    }
+  }
+  geom::WritePly((experiment.scans() / "C.ply").string(), c);
+  WriteJsonFile(experiment.scans() / "C.json", {{"format", "scanmerge-scan-1"}, {"station", 2}});
+  fs::create_directories(experiment.merged() / "sparse");
+  geom::WriteColmapBinary(Model(Eigen::Vector3d::Zero()),
+                          (experiment.merged() / "sparse").string());
+  json scans = json::array();
+  for (const auto& [name, world_from_scan] :
+       {std::pair{"A", world_from_a_}, std::pair{"B", world_from_b_},
+        std::pair{"C", world_from_c}}) {
+    scans.push_back({{"name", name}, {"sfm_from_scan", Sim3ToJson(Exact(world_from_scan))}});
+  }
+  WriteJsonFile(experiment.merged() / "scans.json",
+                {{"format", "scanmerge-merged-1"}, {"scale", kScale}, {"scans", scans}});
+  fs::create_directories(experiment.plan());
+  fs::copy(root_ / "plan", experiment.plan(), fs::copy_options::recursive);
+
+  EvalSummary summary;
+  ASSERT_EQ(RunEvalStage(Workspace(root_), Options(), false, &summary), StageOutcome::kRan);
+  const json& planning = summary.report["planning"];
+  ASSERT_EQ(planning.size(), 3u);
+  EXPECT_TRUE(planning[2]["measured"].get<bool>());
+  EXPECT_FALSE(planning[2]["own_merge"].get<bool>());
+  EXPECT_EQ(planning[2]["experiment"], "experiments/tc_0.25");
+  EXPECT_FALSE(planning[1].contains("experiment"));
+  EXPECT_EQ(planning[2]["scans"], json::array({"B", "A", "C"}));
+  EXPECT_EQ(planning[2]["note"],
+            "the 3 planned scans, merged by themselves in experiments/tc_0.25");
+  const json* tc4 = nullptr;
+  for (const json& m : summary.report["completeness"]["methods"]) {
+    if (m["key"] == "ours_tc_1/4") tc4 = &m;
+  }
+  ASSERT_NE(tc4, nullptr);
+  std::vector<Eigen::Vector3d> points = LaserPoints(true, true);
+  points.insert(points.end(), c_points.begin(), c_points.end());
+  for (const ReferencePair& p : references_) points.push_back(p.world);
+  EXPECT_DOUBLE_EQ((*tc4)["all"]["recall"].get<double>(), Recall(points, Half::kAll).first);
+  EXPECT_DOUBLE_EQ((*tc4)["all"]["precision"].get<double>(), 1.0);
 }
 
 TEST_F(EvalStageTest, PlanWhoseScansAllFailedRegistrationIsNotMeasured) {
