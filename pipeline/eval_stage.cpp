@@ -1586,28 +1586,18 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
       std::vector<size_t> cloud_of(cm.size(), 0);
       // Keyed by where the scans were merged ("" here, else the experiment) and which.
       std::map<std::pair<std::string, std::vector<std::string>>, size_t> cloud_index;
-      for (size_t i = 0; i < cm.size(); ++i) {
-        if (!cm[i].measured) continue;
-        const bool image_only = cm[i].key == "image_only";
-        const PlannedSet* experiment = experiment_of[i];
-        std::vector<std::string> scans = cm[i].scans;
-        std::sort(scans.begin(), scans.end());
-        const std::string source =
-            image_only ? "images" : (experiment ? experiment->experiment.string() : "");
-        const auto [it, inserted] = cloud_index.emplace(std::pair{source, scans}, clouds.size());
-        cloud_of[i] = it->second;
-        if (!inserted) continue;
-        if (image_only) {
-          clouds.push_back(VoxelDownsample(image_cloud, voxel_size));
-        } else if (const MergeResult* merge = own_merge[i]) {
+      // Method i's cloud, downsampled.
+      auto make_cloud = [&](size_t i) {
+        if (cm[i].key == "image_only") return VoxelDownsample(image_cloud, voxel_size);
+        if (const MergeResult* merge = own_merge[i]) {
           const ScanPoses poses = PosesOf(*merge);
           const geom::Sim3 world_from_sfm =
               ComputePoseErrors(merge->reconstruction, poses, truth).world_from_sfm;
-          clouds.push_back(
-              VoxelDownsample(merged_cloud(merge->reconstruction, poses, world_from_sfm,
-                                           workspace.scans(), points_in_scan),
-                              voxel_size));
-        } else if (experiment != nullptr) {
+          return VoxelDownsample(merged_cloud(merge->reconstruction, poses, world_from_sfm,
+                                              workspace.scans(), points_in_scan),
+                                 voxel_size);
+        }
+        if (const PlannedSet* experiment = experiment_of[i]) {
           // Placed by its cameras alone: truth/scans.json here lacks the experiment's own scans.
           const Workspace there(experiment->experiment);
           const geom::Reconstruction model =
@@ -1622,16 +1612,30 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
               points[entry.name] = LoadScan(entry).points.xyz;
             }
           }
-          clouds.push_back(VoxelDownsample(merged_cloud(model, experiment->experiment_scans,
-                                                        world_from_sfm, there.scans(), points),
-                                           voxel_size));
-        } else {
-          clouds.push_back(
-              VoxelDownsample(merged_cloud(fine_model, fine_scans, fine_poses.world_from_sfm,
-                                           workspace.scans(), points_in_scan),
-                              voxel_size));
+          return VoxelDownsample(merged_cloud(model, experiment->experiment_scans, world_from_sfm,
+                                              there.scans(), points),
+                                 voxel_size);
         }
+        return VoxelDownsample(merged_cloud(fine_model, fine_scans, fine_poses.world_from_sfm,
+                                            workspace.scans(), points_in_scan),
+                               voxel_size);
+      };
+      geom::Progress clouds_progress(
+          "completeness: clouds downsampled",
+          std::count_if(cm.begin(), cm.end(), [](const auto& m) { return m.measured; }));
+      for (size_t i = 0; i < cm.size(); ++i) {
+        if (!cm[i].measured) continue;
+        std::vector<std::string> scans = cm[i].scans;
+        std::sort(scans.begin(), scans.end());
+        const std::string source = cm[i].key == "image_only" ? "images"
+                                   : experiment_of[i]        ? experiment_of[i]->experiment.string()
+                                                             : "";
+        const auto [it, inserted] = cloud_index.emplace(std::pair{source, scans}, clouds.size());
+        cloud_of[i] = it->second;
+        if (inserted) clouds.push_back(make_cloud(i));
+        clouds_progress.Add();
       }
+      clouds_progress.Finish();
       int present_cloud = -1;
       for (size_t i = 0; i < cm.size(); ++i) {
         if (cm[i].key == "ours_present") present_cloud = static_cast<int>(cloud_of[i]);

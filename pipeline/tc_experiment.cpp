@@ -15,8 +15,11 @@ void LinkTree(const fs::path& from, const fs::path& to) {
   std::error_code ec;
   if (!fs::exists(from)) return;
   if (fs::is_regular_file(from)) {
+    // A file system without hard links gets copies.
     fs::create_hard_link(from, to, ec);
-    if (ec) throw Error(to.string(), "", "cannot link to " + from.string() + ": " + ec.message());
+    if (ec) fs::copy_file(from, to, ec);
+    if (ec)
+      throw Error(to.string(), "", "cannot link or copy " + from.string() + ": " + ec.message());
     return;
   }
   fs::create_directories(to);

@@ -17,9 +17,9 @@ std::filesystem::path TcExperimentRoot(const Workspace& workspace, double t_c);
 
 // Makes the experiment's workspace, unless it exists: the main workspace's inputs (images/,
 // sparse/, mesh/, truth/, scans/ and the manifest, so that the mesh is not made again) as hard
-// links, which cost no space; every write there replaces a file rather than writing into it, so
-// the main workspace is never changed. Throws scanmerge::Error where a link cannot be made (another
-// file system).
+// links, which cost no space (copies on a file system without them); every write there replaces
+// a file rather than writing into it, so the main workspace is never changed. Throws
+// scanmerge::Error naming the file where neither can be made.
 Workspace PrepareTcExperiment(const Workspace& workspace, double t_c);
 
 // Prepares the experiment and runs the pipeline there at t_c, through the merge (options' own
