@@ -919,8 +919,8 @@ struct PlannedSet {
   // Measured with a merge of its own scans alone, as the paper plans, scans and merges at each
   // t_c; false where they are every scan of merged/.
   bool own_merge = false;
-  // Measured in the t_c experiment's workspace instead (none of the above scans are this
-  // workspace's then): its root, and its merged/scans.json.
+  // Measured in the t_c experiment's workspace instead (the scans above are then the ones it
+  // merged): its root, and its merged/scans.json.
   fs::path experiment;
   ScanPoses experiment_scans;
   std::string note;

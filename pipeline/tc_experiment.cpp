@@ -62,7 +62,6 @@ PipelineSummary RunTcExperiment(const Workspace& workspace, double t_c, Pipeline
   const Workspace experiment = PrepareTcExperiment(workspace, t_c);
   options.plan.coverage_threshold = t_c;
   options.through_merge = true;
-  options.before_eval = nullptr;
   return RunPipeline(experiment, options);
 }
 
