@@ -7,7 +7,6 @@
 #include <stdexcept>
 #include <string>
 
-#include <fmt/format.h>
 #include <spdlog/spdlog.h>
 
 #include "app/commands.h"
@@ -129,17 +128,7 @@ void RegisterRunCommands(CLI::App& app, CommandRegistry* registry) {
           std::printf("t_c = %g: run %d/%d: %s\n", t_c, index, count, stage.c_str());
           std::fflush(stdout);
         };
-        const pipeline::PipelineSummary summary =
-            pipeline::RunTcExperiment(workspace, t_c, experiment);
-        for (const std::string& line : summary.lines)
-          std::printf("t_c = %g: %s\n", t_c, line.c_str());
-        std::string timings;
-        double total = 0.0;
-        for (const pipeline::StageTiming& stage : summary.stages) {
-          timings += fmt::format("{} {:.1f} s, ", stage.stage, stage.seconds);
-          total += stage.seconds;
-        }
-        std::printf("t_c = %g: %stotal %.1f s\n", t_c, timings.c_str(), total);
+        PrintPipeline(pipeline::RunTcExperiment(workspace, t_c, experiment));
       }
     };
     const auto start = std::chrono::steady_clock::now();

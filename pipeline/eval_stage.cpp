@@ -998,9 +998,10 @@ std::string FractionLabel(double t_c) {
 // The scan taken at each planned station, in plan order ("" where none was). The simulator's
 // sidecars name the station a scan was taken at; the plan's stations are mapped to the same ids
 // through their images (truth/cameras.json).
-std::vector<std::string> PlannedScanNames(const Workspace& workspace) {
+std::vector<std::string> PlannedScanNames(const Workspace& workspace,
+                                          const std::vector<ScanEntry>& scans) {
   std::map<int64_t, std::string> scan_at_station;
-  for (const ScanEntry& entry : ListScans(workspace)) {
+  for (const ScanEntry& entry : scans) {
     if (entry.station) scan_at_station[*entry.station] = entry.name;
   }
   std::vector<std::string> names;
@@ -1015,12 +1016,16 @@ std::vector<std::string> PlannedScanNames(const Workspace& workspace) {
 // without it (the note names it). A t_c with a planned scan not taken is measured in its
 // experiment's workspace (pipeline/tc_experiment.h) where that has a merge, and is not measured
 // otherwise; so is a plan none of whose scans registered.
-std::vector<PlannedSet> PlannedSets(const Workspace& workspace, const ScanPoses& merged) {
+std::vector<PlannedSet> PlannedSets(const Workspace& workspace, const std::vector<ScanEntry>& scans,
+                                    const ScanPoses& merged) {
   const fs::path coverage = workspace.plan() / "coverage.csv";
   const fs::path stations_path = workspace.plan() / "stations.json";
   if (!fs::exists(coverage) || !fs::exists(stations_path)) return {};
   const std::vector<std::pair<double, int>> rows = ReadCoverageCsv(coverage);
-  const std::vector<std::string> planned = PlannedScanNames(workspace);
+  const std::vector<std::string> planned = PlannedScanNames(workspace, scans);
+  std::vector<std::string> merged_names;
+  for (const auto& [name, sim] : merged) merged_names.push_back(name);
+  std::sort(merged_names.begin(), merged_names.end());
   std::vector<PlannedSet> sets;
   for (double t_c : kReconstructionTableTcs) {
     PlannedSet set;
@@ -1059,15 +1064,14 @@ std::vector<PlannedSet> PlannedSets(const Workspace& workspace, const ScanPoses&
     if (not_taken > 0 && fs::exists(experiment.merged() / "scans.json")) {
       set.experiment = experiment.root();
       set.experiment_scans = ReadMergedScans(experiment);
-      not_taken = resolve(PlannedScanNames(experiment), set.experiment_scans);
+      not_taken =
+          resolve(PlannedScanNames(experiment, ListScans(experiment)), set.experiment_scans);
       how = fmt::format("merged by themselves in {}",
                         fs::relative(experiment.root(), workspace.root()).generic_string());
     }
     set.measured = not_taken == 0 && !set.scans.empty();
-    std::vector<std::string> sorted = set.scans, merged_names;
+    std::vector<std::string> sorted = set.scans;
     std::sort(sorted.begin(), sorted.end());
-    for (const auto& [name, sim] : merged) merged_names.push_back(name);
-    std::sort(merged_names.begin(), merged_names.end());
     set.own_merge = set.measured && set.experiment.empty() && sorted != merged_names;
     if (set.own_merge) how = "merged by themselves";
     if (not_taken > 0) {
@@ -1355,7 +1359,7 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
         {"coarse", "Baseline: Coarse", &sparse, coarse.ransac},
         {"coarse_refined", "Coarse + reprojection", &sparse, coarse.refined}};
     const std::vector<ScanEntry> scan_entries = ListScans(workspace);
-    const std::vector<PlannedSet> planned = PlannedSets(workspace, fine_scans);
+    const std::vector<PlannedSet> planned = PlannedSets(workspace, scan_entries, fine_scans);
     const bool completeness = options.completeness && truth.gt_sampling && !truth.mesh.empty();
     // Each t_c whose scans are not those of merged/ gets a merge of its own scans (one per scan
     // set).
@@ -1404,6 +1408,7 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
     methods.push_back({"fine", "Ours: Fine", &fine_model, fine_scans});
     // The laser points of every scan the truth knows, in their own frames: which reference
     // points each saw, and the clouds of the completeness.
+    // The experiments' own scans join it when their columns are scored.
     std::map<std::string, std::vector<Eigen::Vector3f>> points_in_scan;
     for (const ScanEntry& entry : scan_entries) {
       if (truth.world_from_scan.count(entry.name)) {
@@ -1519,12 +1524,13 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
       // The merged SfM points seen from the ground and the laser points of its scans, placed
       // in the world by the best similarity of the model's cameras.
       auto merged_cloud = [&](const geom::Reconstruction& model, const ScanPoses& scans,
-                              const geom::Sim3& world_from_sfm, const fs::path& scans_folder,
-                              const std::map<std::string, std::vector<Eigen::Vector3f>>& points) {
+                              const geom::Sim3& world_from_sfm, const fs::path& scans_folder) {
         std::vector<Eigen::Vector3f> cloud = GroundSfmPoints(model, truth, world_from_sfm);
         for (const auto& [name, sfm_from_scan] : scans) {
-          auto it = points.find(name);
-          if (it == points.end()) throw Error(scans_folder.string(), name, "merged scan not found");
+          auto it = points_in_scan.find(name);
+          if (it == points_in_scan.end()) {
+            throw Error(scans_folder.string(), name, "merged scan not found");
+          }
           const geom::Sim3 world_from_scan = world_from_sfm * sfm_from_scan;
           cloud.reserve(cloud.size() + it->second.size());
           for (const Eigen::Vector3f& p : it->second) {
@@ -1593,9 +1599,9 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
           const ScanPoses poses = PosesOf(*merge);
           const geom::Sim3 world_from_sfm =
               ComputePoseErrors(merge->reconstruction, poses, truth).world_from_sfm;
-          return VoxelDownsample(merged_cloud(merge->reconstruction, poses, world_from_sfm,
-                                              workspace.scans(), points_in_scan),
-                                 voxel_size);
+          return VoxelDownsample(
+              merged_cloud(merge->reconstruction, poses, world_from_sfm, workspace.scans()),
+              voxel_size);
         }
         if (const PlannedSet* experiment = experiment_of[i]) {
           // Placed by its cameras alone: truth/scans.json here lacks the experiment's own scans.
@@ -1604,21 +1610,22 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
               geom::ReadColmapModel((there.merged() / "sparse").string());
           const geom::Sim3 world_from_sfm =
               ComputePoseErrors(model, ScanPoses(), truth).world_from_sfm;
-          std::map<std::string, std::vector<Eigen::Vector3f>> points;
+          // Its scans of the same name as this workspace's are their hard links: read once.
           for (const ScanEntry& entry : ListScans(there)) {
-            if (std::any_of(experiment->experiment_scans.begin(),
+            if (!points_in_scan.count(entry.name) &&
+                std::any_of(experiment->experiment_scans.begin(),
                             experiment->experiment_scans.end(),
                             [&](const auto& scan) { return scan.first == entry.name; })) {
-              points[entry.name] = LoadScan(entry).points.xyz;
+              points_in_scan[entry.name] = LoadScan(entry).points.xyz;
             }
           }
-          return VoxelDownsample(merged_cloud(model, experiment->experiment_scans, world_from_sfm,
-                                              there.scans(), points),
-                                 voxel_size);
+          return VoxelDownsample(
+              merged_cloud(model, experiment->experiment_scans, world_from_sfm, there.scans()),
+              voxel_size);
         }
-        return VoxelDownsample(merged_cloud(fine_model, fine_scans, fine_poses.world_from_sfm,
-                                            workspace.scans(), points_in_scan),
-                               voxel_size);
+        return VoxelDownsample(
+            merged_cloud(fine_model, fine_scans, fine_poses.world_from_sfm, workspace.scans()),
+            voxel_size);
       };
       geom::Progress clouds_progress(
           "completeness: clouds downsampled",

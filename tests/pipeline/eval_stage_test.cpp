@@ -174,6 +174,7 @@ class EvalStageTest : public ::testing::Test {
   }
 
   inline static const geom::Camera kCamera = geom::Camera::Pinhole(1, 640, 480, 500, 500, 320, 240);
+  inline static const Eigen::Vector3d kAerialPoint{2, 2, 30};  // point 5, true place
   inline static const std::vector<Eigen::Vector3d> kCentres = {
       {0.5, -2, 1.6}, {3.5, -2, 1.7}, {2, 6, 1.5}, {2, 2, 30}};
 
@@ -185,7 +186,7 @@ class EvalStageTest : public ::testing::Test {
   // Where image i observes point `id`: its true projection, a few tenths of a pixel off (so that
   // a merge has a reprojection cost to balance).
   Eigen::Vector2d PixelOf(size_t i, uint64_t id) const {
-    const Eigen::Vector3d world = id == 5 ? Eigen::Vector3d(2, 2, 30) : references_[id - 1].world;
+    const Eigen::Vector3d world = id == 5 ? kAerialPoint : references_[id - 1].world;
     return kCamera.ImgFromCam(TrueCamera(i) * world) +
            0.3 * Eigen::Vector2d(std::sin(7.0 * id + i), std::cos(5.0 * id + i));
   }
@@ -220,7 +221,7 @@ class EvalStageTest : public ::testing::Test {
       const Eigen::Vector3d lift = p.point3D_id == 1 ? lift_point1 : Eigen::Vector3d::Zero();
       add(p.point3D_id, sfm_from_world_ * p.world + lift, {1, 2, 3});
     }
-    add(5, sfm_from_world_ * Eigen::Vector3d(2, 2, 30), {4});
+    add(5, sfm_from_world_ * kAerialPoint, {4});
     return model;
   }
 
