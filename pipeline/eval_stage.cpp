@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <limits>
 #include <numeric>
+#include <random>
 #include <tuple>
 #include <unordered_map>
 #include <unordered_set>
@@ -257,6 +258,48 @@ void SelectReferencePairs(int pairs, EvalTruth* truth, PairVisibility* visibilit
     for (size_t i : kept) kept_flags.push_back(flags[i]);
     flags = std::move(kept_flags);
   }
+}
+
+std::optional<RmsRatio> BootstrapRmsRatio(const std::vector<PairError>& a,
+                                          const std::vector<PairError>& b, int resamples) {
+  if (resamples < 1) throw Error("", "resamples", "must be >= 1");
+  std::unordered_map<uint64_t, double> b_error;
+  for (const PairError& p : b) b_error[p.point3D_id] = p.error;
+  std::vector<std::pair<double, double>> squared;  // (a, b) per common pair
+  for (const PairError& p : a) {
+    const auto it = b_error.find(p.point3D_id);
+    if (it != b_error.end()) squared.emplace_back(p.error * p.error, it->second * it->second);
+  }
+  const size_t n = squared.size();
+  auto ratio_of = [&](auto&& index_of) {
+    double sum_a = 0.0, sum_b = 0.0;
+    for (size_t i = 0; i < n; ++i) {
+      sum_a += squared[index_of(i)].first;
+      sum_b += squared[index_of(i)].second;
+    }
+    return sum_b > 0.0 ? std::sqrt(sum_a / sum_b) : std::numeric_limits<double>::quiet_NaN();
+  };
+  RmsRatio result;
+  result.num_pairs = static_cast<int>(n);
+  result.ratio = ratio_of([](size_t i) { return i; });
+  if (n < 2 || !std::isfinite(result.ratio)) return std::nullopt;
+  // mt19937_64 is the same everywhere; the standard distributions are not, so indices are drawn
+  // from its top 53 bits.
+  std::mt19937_64 rng(1);
+  std::vector<double> ratios;
+  ratios.reserve(resamples);
+  for (int r = 0; r < resamples; ++r) {
+    std::vector<size_t> draw(n);
+    for (size_t& i : draw) i = static_cast<size_t>(static_cast<double>(rng() >> 11) * 0x1p-53 * n);
+    const double ratio = ratio_of([&](size_t i) { return draw[i]; });
+    if (std::isfinite(ratio)) ratios.push_back(ratio);
+  }
+  if (ratios.empty()) return std::nullopt;
+  std::sort(ratios.begin(), ratios.end());
+  const double last = static_cast<double>(ratios.size() - 1);
+  result.low = ratios[static_cast<size_t>(std::floor(0.025 * last))];
+  result.high = ratios[static_cast<size_t>(std::ceil(0.975 * last))];
+  return result;
 }
 
 MergingAccuracy ComputeMergingAccuracy(const geom::Reconstruction& model,
@@ -1197,13 +1240,24 @@ std::string MarkdownTables(const json& report) {
       report.value("merge_start", ""),
       report.value("merge_omega_from", "") == "ransac" ? "former" : "latter",
       report.value("merge_omega_from", ""));
+  auto interval = [&](const std::string& key) {
+    if (!report.contains(key + "_interval")) return std::string();
+    const json& i = report[key + "_interval"];
+    return fmt::format(" ({:.2f}-{:.2f})", i[0].get<double>(), i[1].get<double>());
+  };
   if (report.contains("fine_over_coarse")) {
-    md += fmt::format("\nFine / coarse: {:.3f}", report["fine_over_coarse"].get<double>());
+    md += fmt::format("\nFine / coarse: {:.3f}{}", report["fine_over_coarse"].get<double>(),
+                      interval("fine_over_coarse"));
     if (report.contains("fine_over_coarse_refined")) {
-      md += fmt::format("; fine / (coarse + reprojection): {:.3f}",
-                        report["fine_over_coarse_refined"].get<double>());
+      md += fmt::format("; fine / (coarse + reprojection): {:.3f}{}",
+                        report["fine_over_coarse_refined"].get<double>(),
+                        interval("fine_over_coarse_refined"));
     }
-    md += ".\n";
+    md += ".";
+    if (report.contains("fine_over_coarse_interval")) {
+      md += " In brackets: the 95 % interval of a paired bootstrap over the pairs both measured.";
+    }
+    md += "\n";
   }
   if (report.contains("fine_over_coarse_near_scan")) {
     md += fmt::format(
@@ -1423,9 +1477,10 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
     SelectReferencePairs(options.reference_pairs, &truth, &visibility);
     report["reference_candidates"] = num_candidates;
     json merging = json::object();
+    std::map<std::string, MergingAccuracy> accuracy;
     for (const Method& m : methods) {
-      merging[m.key] =
-          AccuracyToJson(ComputeMergingAccuracy(*m.model, m.scans, truth, &visibility));
+      accuracy[m.key] = ComputeMergingAccuracy(*m.model, m.scans, truth, &visibility);
+      merging[m.key] = AccuracyToJson(accuracy[m.key]);
       if (!truth.sfm_point_world.empty()) {
         merging[m.key]["near_scan"] = NearScanToJson(
             ComputeNearScanAccuracy(*m.model, m.scans, truth, options.near_scan_radius));
@@ -1439,6 +1494,9 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
       const std::string key = std::string("fine_over_") + method;
       if (c["rms"].get<double>() > 0.0) {
         report[key] = merging["fine"]["rms"].get<double>() / c["rms"].get<double>();
+      }
+      if (const auto r = BootstrapRmsRatio(accuracy["fine"].pairs, accuracy[method].pairs)) {
+        report[key + "_interval"] = {r->low, r->high};
       }
       if (c.contains("near_scan") && c["near_scan"]["median"].get<double>() > 0.0) {
         report[key + "_near_scan"] = merging["fine"]["near_scan"]["median"].get<double>() /

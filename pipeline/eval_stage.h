@@ -104,6 +104,20 @@ struct MergingAccuracy {
   std::vector<PairError> pairs;
 };
 
+// RMS(a) / RMS(b) over the reference pairs both measured (matched by point3D_id), with its 95 %
+// paired bootstrap interval: the common pairs resampled with replacement `resamples` times (a
+// fixed generator, so the interval is the same on every run), the ratio taken each time, and the
+// 2.5th and 97.5th percentiles kept. Twenty pairs, a few of them imprecise SfM points, make a
+// ratio's spread wide; the interval says which rankings the pairs can tell apart. nullopt with
+// fewer than 2 common pairs or when b's errors are all 0.
+struct RmsRatio {
+  double ratio = 0.0;  // over the common pairs
+  double low = 0.0, high = 0.0;
+  int num_pairs = 0;
+};
+std::optional<RmsRatio> BootstrapRmsRatio(const std::vector<PairError>& a,
+                                          const std::vector<PairError>& b, int resamples = 2000);
+
 // Which scans saw each reference point: per scan, one flag per truth.reference_pairs entry, set
 // when one of the scan's laser points (points_in_scan, its own frame) lies within `radius` metres
 // of the true point seen from the scan's true pose. A pair has a laser point only there, as the

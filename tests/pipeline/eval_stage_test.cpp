@@ -3,7 +3,10 @@
 #include <cmath>
 #include <filesystem>
 #include <map>
+#include <optional>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
@@ -477,6 +480,56 @@ TEST(SelectReferencePairs, TakesTheFirstSeenOfEachSide) {
   EXPECT_EQ(ids, (std::vector<uint64_t>{0, 1, 2}));
 }
 
+std::vector<PairError> Pairs(const std::vector<double>& errors, uint64_t first_id = 1) {
+  std::vector<PairError> pairs;
+  for (size_t i = 0; i < errors.size(); ++i) pairs.push_back({first_id + i, false, "A", errors[i]});
+  return pairs;
+}
+
+TEST(BootstrapRmsRatio, KnownAnswers) {
+  // Equal, or every pair twice as far: every resample gives the same ratio.
+  const std::vector<double> b = {0.01, 0.02, 0.03, 0.04, 0.05};
+  std::optional<RmsRatio> r = BootstrapRmsRatio(Pairs(b), Pairs(b));
+  ASSERT_TRUE(r.has_value());
+  EXPECT_DOUBLE_EQ(r->ratio, 1.0);
+  EXPECT_DOUBLE_EQ(r->low, 1.0);
+  EXPECT_DOUBLE_EQ(r->high, 1.0);
+  std::vector<double> twice;
+  for (double e : b) twice.push_back(2.0 * e);
+  r = BootstrapRmsRatio(Pairs(twice), Pairs(b));
+  ASSERT_TRUE(r.has_value());
+  EXPECT_NEAR(r->low, 2.0, 1e-12);
+  EXPECT_NEAR(r->high, 2.0, 1e-12);
+  EXPECT_EQ(r->num_pairs, 5);
+
+  // Twenty pairs at 1 against 1, but one at 3: a resample with k copies of it gives
+  // sqrt(1 + 0.4 k); 36 % have none (the 2.5th percentile is 1) and 1.6 % more than 3 (k
+  // ~ Binomial(20, 0.05)), so the 97.5th percentile is k = 3.
+  std::vector<double> ones(20, 1.0), one_off = ones;
+  one_off.back() = 3.0;
+  r = BootstrapRmsRatio(Pairs(one_off), Pairs(ones));
+  ASSERT_TRUE(r.has_value());
+  EXPECT_DOUBLE_EQ(r->ratio, std::sqrt(28.0 / 20.0));
+  EXPECT_DOUBLE_EQ(r->low, 1.0);
+  EXPECT_DOUBLE_EQ(r->high, std::sqrt(2.2));
+  const std::optional<RmsRatio> again = BootstrapRmsRatio(Pairs(one_off), Pairs(ones));
+  EXPECT_EQ(again->low, r->low);
+  EXPECT_EQ(again->high, r->high);
+
+  // Pairs are matched by id: the one that b lacks is left out, whatever the order.
+  std::vector<PairError> a = Pairs({0.5, 0.02, 0.04}, 0);  // id 0 only in a
+  std::swap(a[1], a[2]);
+  r = BootstrapRmsRatio(a, Pairs({0.01, 0.02}));
+  ASSERT_TRUE(r.has_value());
+  EXPECT_EQ(r->num_pairs, 2);
+  EXPECT_DOUBLE_EQ(r->ratio, 2.0);
+
+  EXPECT_FALSE(BootstrapRmsRatio(Pairs({0.1}), Pairs({0.2})).has_value());  // one common pair
+  EXPECT_FALSE(BootstrapRmsRatio(Pairs({0.1, 0.2}), Pairs({0.0, 0.0})).has_value());
+  EXPECT_FALSE(BootstrapRmsRatio(Pairs({0.1, 0.2}), Pairs({0.1, 0.2}, 7)).has_value());
+  EXPECT_THROW(BootstrapRmsRatio(Pairs(b), Pairs(b), 0), Error);
+}
+
 TEST_F(EvalStageTest, PoseErrorsAfterTheBestSimilarity) {
   const Workspace workspace(root_);
   const EvalTruth truth = LoadEvalTruth(workspace);
@@ -529,6 +582,14 @@ TEST_F(EvalStageTest, StageWritesTheReportWithKnownValues) {
   EXPECT_NEAR(report["fine_over_coarse_refined"].get<double>(), 0.1 / std::sqrt(0.045), 1e-9);
   EXPECT_NEAR(report["merging"]["coarse"]["rms"].get<double>(), std::sqrt(0.18), 1e-9);
   EXPECT_NEAR(report["fine_over_coarse"].get<double>(), 0.1 / std::sqrt(0.18), 1e-9);
+  for (const char* key : {"fine_over_coarse", "fine_over_coarse_refined"}) {
+    const json& interval = report[std::string(key) + "_interval"];
+    ASSERT_EQ(interval.size(), 2u) << key;
+    EXPECT_LT(interval[0].get<double>(), report[key].get<double>()) << key;
+    EXPECT_GT(interval[1].get<double>(), report[key].get<double>()) << key;
+  }
+  EXPECT_NE(summary.markdown.find("the 95 % interval of a paired bootstrap"), std::string::npos)
+      << summary.markdown;
   EXPECT_EQ(report["coarse_fallbacks"], json::array({"B"}));
   EXPECT_NE(summary.markdown.find("(B: no RANSAC model, the registered pose)"), std::string::npos)
       << summary.markdown;
