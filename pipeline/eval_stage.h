@@ -109,7 +109,7 @@ struct MergingAccuracy {
 // fixed generator, so the interval is the same on every run), the ratio taken each time, and the
 // 2.5th and 97.5th percentiles kept. Twenty pairs, a few of them imprecise SfM points, make a
 // ratio's spread wide; the interval says which rankings the pairs can tell apart. nullopt with
-// fewer than 2 common pairs or when b's errors are all 0.
+// fewer than 2 common pairs or when b's errors are all 0; scanmerge::Error for resamples < 1.
 struct RmsRatio {
   double ratio = 0.0;  // over the common pairs
   double low = 0.0, high = 0.0;
