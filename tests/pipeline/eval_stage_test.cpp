@@ -503,8 +503,8 @@ TEST(BootstrapRmsRatio, KnownAnswers) {
   EXPECT_EQ(r->num_pairs, 5);
 
   // Twenty pairs at 1 against 1, but one at 3: a resample with k copies of it gives
-  // sqrt(1 + 0.4 k); 36 % have none (the 2.5th percentile is 1) and 1.6 % more than 3 (k
-  // ~ Binomial(20, 0.05)), so the 97.5th percentile is k = 3.
+  // sqrt(1 + 0.4 k); 36 % have none (the 2.5th percentile is 1) and 1.6 % have more than 3
+  // (k ~ Binomial(20, 0.05)), so the 97.5th percentile is k = 3.
   std::vector<double> ones(20, 1.0), one_off = ones;
   one_off.back() = 3.0;
   r = BootstrapRmsRatio(Pairs(one_off), Pairs(ones));
@@ -513,6 +513,7 @@ TEST(BootstrapRmsRatio, KnownAnswers) {
   EXPECT_DOUBLE_EQ(r->low, 1.0);
   EXPECT_DOUBLE_EQ(r->high, std::sqrt(2.2));
   const std::optional<RmsRatio> again = BootstrapRmsRatio(Pairs(one_off), Pairs(ones));
+  ASSERT_TRUE(again.has_value());
   EXPECT_EQ(again->low, r->low);
   EXPECT_EQ(again->high, r->high);
 
