@@ -288,8 +288,8 @@ std::optional<RmsRatio> BootstrapRmsRatio(const std::vector<PairError>& a,
   std::mt19937_64 rng(1);
   std::vector<double> ratios;
   ratios.reserve(resamples);
+  std::vector<size_t> draw(n);
   for (int r = 0; r < resamples; ++r) {
-    std::vector<size_t> draw(n);
     for (size_t& i : draw) i = static_cast<size_t>(static_cast<double>(rng() >> 11) * 0x1p-53 * n);
     const double ratio = ratio_of([&](size_t i) { return draw[i]; });
     if (std::isfinite(ratio)) ratios.push_back(ratio);
