@@ -19,6 +19,7 @@ struct EvalArgs {
   double tau = 0.0;
   double reference_radius = 0.0;
   double near_scan_radius = pipeline::EvalOptions().near_scan_radius;
+  double near_scan_cell = pipeline::EvalOptions().near_scan_cell;
   std::string workspace;
   bool no_baselines = false;
   bool no_omega_sweep = false;
@@ -45,6 +46,10 @@ void RegisterEvalCommand(CLI::App& app, CommandRegistry* registry) {
       ->add_option("--near-scan-radius", args->near_scan_radius,
                    "metres: the SfM points this close to a scan are measured in it (near scans)")
       ->capture_default_str();
+  command
+      ->add_option("--near-scan-cell", args->near_scan_cell,
+                   "metres: the edge of the cubes the near-scan intervals resample")
+      ->capture_default_str();
   command->add_flag("--no-baselines", args->no_baselines, "skip the two ICP baselines");
   command->add_flag("--no-omega-sweep", args->no_omega_sweep, "skip the omega sweep");
   command->add_flag("--no-completeness", args->no_completeness,
@@ -64,8 +69,12 @@ void RegisterEvalCommand(CLI::App& app, CommandRegistry* registry) {
     if (!std::isfinite(args->near_scan_radius) || args->near_scan_radius <= 0.0) {
       throw Error("", "--near-scan-radius", "expected a number > 0 (metres)");
     }
+    if (!std::isfinite(args->near_scan_cell) || args->near_scan_cell <= 0.0) {
+      throw Error("", "--near-scan-cell", "expected a number > 0 (metres)");
+    }
     options.tau = args->tau;
     options.near_scan_radius = args->near_scan_radius;
+    options.near_scan_cell = args->near_scan_cell;
     options.reference_radius = args->reference_radius;
     options.baselines = !args->no_baselines;
     options.omega_sweep = !args->no_omega_sweep;

@@ -116,14 +116,17 @@ std::vector<MeasuringScan> MeasuringScans(const ScanPoses& sfm_from_scan, const 
   return scans;
 }
 
-double Median(std::vector<double> values) {
-  if (values.empty()) return 0.0;
-  const size_t mid = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + mid, values.end());
-  const double upper = values[mid];
-  if (values.size() % 2 == 1) return upper;
-  return 0.5 * (upper + *std::max_element(values.begin(), values.begin() + mid));
+// Reorders *values.
+double MedianInPlace(std::vector<double>* values) {
+  if (values->empty()) return 0.0;
+  const size_t mid = values->size() / 2;
+  std::nth_element(values->begin(), values->begin() + mid, values->end());
+  const double upper = (*values)[mid];
+  if (values->size() % 2 == 1) return upper;
+  return 0.5 * (upper + *std::max_element(values->begin(), values->begin() + mid));
 }
+
+double Median(std::vector<double> values) { return MedianInPlace(&values); }
 
 }  // namespace
 
@@ -260,38 +263,53 @@ void SelectReferencePairs(int pairs, EvalTruth* truth, PairVisibility* visibilit
   }
 }
 
-std::optional<RmsRatio> BootstrapRmsRatio(const std::vector<PairError>& a,
-                                          const std::vector<PairError>& b, int resamples) {
+namespace {
+
+enum class Statistic { kRms, kMedian };
+
+// Reorders *values for a median.
+double StatisticOf(Statistic statistic, std::vector<double>* values) {
+  if (statistic == Statistic::kMedian) return MedianInPlace(values);
+  double sum = 0.0;
+  for (double v : *values) sum += v * v;
+  return values->empty() ? 0.0 : std::sqrt(sum / static_cast<double>(values->size()));
+}
+
+// statistic(a) / statistic(b) over `samples` (a, b), clusters[c] the indices of cluster c, with the
+// cluster bootstrap's 95 % interval.
+std::optional<ErrorRatio> BootstrapRatio(const std::vector<std::pair<double, double>>& samples,
+                                         const std::vector<std::vector<size_t>>& clusters,
+                                         Statistic statistic, int resamples) {
   if (resamples < 1) throw Error("", "resamples", "must be >= 1");
-  std::unordered_map<uint64_t, double> b_error;
-  for (const PairError& p : b) b_error[p.point3D_id] = p.error;
-  std::vector<std::pair<double, double>> squared;  // (a, b) per common pair
-  for (const PairError& p : a) {
-    const auto it = b_error.find(p.point3D_id);
-    if (it != b_error.end()) squared.emplace_back(p.error * p.error, it->second * it->second);
-  }
-  const size_t n = squared.size();
-  auto ratio_of = [&](auto&& index_of) {
-    double sum_a = 0.0, sum_b = 0.0;
-    for (size_t i = 0; i < n; ++i) {
-      sum_a += squared[index_of(i)].first;
-      sum_b += squared[index_of(i)].second;
+  std::vector<double> a, b;
+  auto ratio_of = [&](auto&& cluster_of) {
+    a.clear();
+    b.clear();
+    for (size_t c = 0; c < clusters.size(); ++c) {
+      for (size_t i : clusters[cluster_of(c)]) {
+        a.push_back(samples[i].first);
+        b.push_back(samples[i].second);
+      }
     }
-    return sum_b > 0.0 ? std::sqrt(sum_a / sum_b) : std::numeric_limits<double>::quiet_NaN();
+    const double denominator = StatisticOf(statistic, &b);
+    return denominator > 0.0 ? StatisticOf(statistic, &a) / denominator
+                             : std::numeric_limits<double>::quiet_NaN();
   };
-  RmsRatio result;
-  result.num_pairs = static_cast<int>(n);
-  result.ratio = ratio_of([](size_t i) { return i; });
-  if (n < 2 || !std::isfinite(result.ratio)) return std::nullopt;
+  ErrorRatio result;
+  result.num_samples = static_cast<int>(samples.size());
+  result.num_clusters = static_cast<int>(clusters.size());
+  result.ratio = ratio_of([](size_t c) { return c; });
+  if (clusters.size() < 2 || !std::isfinite(result.ratio)) return std::nullopt;
   // mt19937_64 is the same everywhere; the standard distributions are not, so indices are drawn
   // from its top 53 bits.
   std::mt19937_64 rng(1);
   std::vector<double> ratios;
   ratios.reserve(resamples);
+  const size_t n = clusters.size();
   std::vector<size_t> draw(n);
   for (int r = 0; r < resamples; ++r) {
-    for (size_t& i : draw) i = static_cast<size_t>(static_cast<double>(rng() >> 11) * 0x1p-53 * n);
-    const double ratio = ratio_of([&](size_t i) { return draw[i]; });
+    for (size_t& c : draw) c = static_cast<size_t>(static_cast<double>(rng() >> 11) * 0x1p-53 * n);
+    const double ratio = ratio_of([&](size_t c) { return draw[c]; });
     if (std::isfinite(ratio)) ratios.push_back(ratio);
   }
   if (ratios.empty()) return std::nullopt;
@@ -300,6 +318,23 @@ std::optional<RmsRatio> BootstrapRmsRatio(const std::vector<PairError>& a,
   result.low = ratios[static_cast<size_t>(std::floor(0.025 * last))];
   result.high = ratios[static_cast<size_t>(std::ceil(0.975 * last))];
   return result;
+}
+
+}  // namespace
+
+std::optional<ErrorRatio> BootstrapRmsRatio(const std::vector<PairError>& a,
+                                            const std::vector<PairError>& b, int resamples) {
+  std::unordered_map<uint64_t, double> b_error;
+  for (const PairError& p : b) b_error[p.point3D_id] = p.error;
+  std::vector<std::pair<double, double>> samples;  // (a, b) per common pair
+  std::vector<std::vector<size_t>> clusters;
+  for (const PairError& p : a) {
+    const auto it = b_error.find(p.point3D_id);
+    if (it == b_error.end()) continue;
+    clusters.push_back({samples.size()});
+    samples.emplace_back(p.error, it->second);
+  }
+  return BootstrapRatio(samples, clusters, Statistic::kRms, resamples);
 }
 
 MergingAccuracy ComputeMergingAccuracy(const geom::Reconstruction& model,
@@ -351,6 +386,7 @@ NearScanAccuracy ComputeNearScanAccuracy(const geom::Reconstruction& model,
                                          const ScanPoses& sfm_from_scan, const EvalTruth& truth,
                                          double radius) {
   const std::vector<MeasuringScan> scans = MeasuringScans(sfm_from_scan, truth);
+  NearScanAccuracy accuracy;
   std::vector<double> errors;
   for (const geom::Point3D& point : model.points3D) {
     const auto truth_it = truth.sfm_point_world.find(point.point3D_id);
@@ -365,8 +401,8 @@ NearScanAccuracy ComputeNearScanAccuracy(const geom::Reconstruction& model,
     }
     if (best == nullptr || (best->origin_in_world - world).norm() > radius) continue;
     errors.push_back((best->scan_from_sfm * point.xyz - best->scan_from_world * world).norm());
+    accuracy.points.push_back({point.point3D_id, world, errors.back()});
   }
-  NearScanAccuracy accuracy;
   accuracy.num_points = static_cast<int>(errors.size());
   if (errors.empty()) return accuracy;
   accuracy.median = Median(errors);
@@ -375,6 +411,29 @@ NearScanAccuracy ComputeNearScanAccuracy(const geom::Reconstruction& model,
   std::nth_element(errors.begin(), p90, errors.end());
   accuracy.p90 = *p90;
   return accuracy;
+}
+
+std::optional<ErrorRatio> BootstrapMedianRatio(const NearScanAccuracy& a, const NearScanAccuracy& b,
+                                               double cell, int resamples) {
+  if (!(cell > 0.0) || !std::isfinite(cell)) throw Error("", "cell", "must be finite and > 0");
+  std::unordered_map<uint64_t, double> b_error;
+  for (const NearScanError& p : b.points) b_error[p.point3D_id] = p.error;
+  std::vector<std::pair<double, double>> samples;
+  std::map<std::array<int64_t, 3>, size_t> cluster_of_cube;
+  std::vector<std::vector<size_t>> clusters;
+  for (const NearScanError& p : a.points) {
+    const auto it = b_error.find(p.point3D_id);
+    if (it == b_error.end()) continue;
+    const Eigen::Vector3d cube = (p.world / cell).array().floor();
+    const auto [entry, added] =
+        cluster_of_cube.try_emplace({static_cast<int64_t>(cube.x()), static_cast<int64_t>(cube.y()),
+                                     static_cast<int64_t>(cube.z())},
+                                    clusters.size());
+    if (added) clusters.emplace_back();
+    clusters[entry->second].push_back(samples.size());
+    samples.emplace_back(p.error, it->second);
+  }
+  return BootstrapRatio(samples, clusters, Statistic::kMedian, resamples);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -724,6 +783,9 @@ void EvalOptions::Check() const {
   if (!(near_scan_radius > 0.0) || !std::isfinite(near_scan_radius)) {
     throw Error("", "near_scan_radius", "must be finite and > 0");
   }
+  if (!(near_scan_cell > 0.0) || !std::isfinite(near_scan_cell)) {
+    throw Error("", "near_scan_cell", "must be finite and > 0");
+  }
   if (!(gt_piece_size > 0.0) || !std::isfinite(gt_piece_size)) {
     throw Error("", "gt_piece_size", "must be finite and > 0");
   }
@@ -745,6 +807,7 @@ json EvalOptions::ToJson() const {
           {"reference_radius", reference_radius},
           {"reference_pairs", reference_pairs},
           {"near_scan_radius", near_scan_radius},
+          {"near_scan_cell", near_scan_cell},
           {"curve_points", curve_points},
           {"baselines", baselines},
           {"omega_sweep", omega_sweep},
@@ -1274,33 +1337,76 @@ std::string MarkdownTables(const json& report) {
                          Mm(n["p90"].get<double>()), n["num_points"].get<int>());
     }
     md += "\n" + sep + "\n" + row + "\n";
-    md += fmt::format("\nFine / coarse, near scans: {:.3f}",
-                      report["fine_over_coarse_near_scan"].get<double>());
+    md += fmt::format("\nFine / coarse, near scans: {:.3f}{}",
+                      report["fine_over_coarse_near_scan"].get<double>(),
+                      interval("fine_over_coarse_near_scan"));
     if (report.contains("fine_over_coarse_refined_near_scan")) {
-      md += fmt::format("; fine / (coarse + reprojection): {:.3f}",
-                        report["fine_over_coarse_refined_near_scan"].get<double>());
+      md += fmt::format("; fine / (coarse + reprojection): {:.3f}{}",
+                        report["fine_over_coarse_refined_near_scan"].get<double>(),
+                        interval("fine_over_coarse_refined_near_scan"));
     }
-    md += ".\n";
+    md += ".";
+    if (report.contains("fine_over_coarse_near_scan_interval")) {
+      md += fmt::format(
+          " In brackets: the 95 % interval of a bootstrap over the {} cubes of {:.3g} m the points "
+          "fall in (a cube's points share their errors).",
+          report.value("near_scan_cubes", 0), report["near_scan_cell"].get<double>());
+    }
+    md += "\n";
   }
   // Table omega.
   if (report.contains("omega_sweep")) {
     const json& sweep = report["omega_sweep"];
     md += "\n### ω sweep (Table omega: RMS against lg(r_c), r_c = C_S(ω) / C_R)\n\n| lg(r_c) |";
-    std::string sep = "|---|", rms = "| RMS |", omega = "| ω |", near = "| near scans, median |";
+    // Rows that some entry lacks (no truth of the SfM points, no adaptive entry) are left out.
+    std::vector<std::pair<std::string, std::string>> rows = {
+        {"| RMS |", ""},
+        {"| RMS / adaptive |", "rms_over_adaptive"},
+        {"| ω |", ""},
+        {"| near scans, median |", "near_scan"},
+        {"| near scans / adaptive |", "near_scan_over_adaptive"}};
+    std::vector<bool> complete(rows.size(), true);
+    std::string sep = "|---|";
     double best = std::numeric_limits<double>::infinity();
     for (const json& e : sweep["entries"]) best = std::min(best, e["rms"].get<double>());
+    // A ratio with its 95 % interval, bold where the interval lies above 1 (the samples tell the
+    // entry from the adaptive one).
+    auto ratio = [](const json& r) {
+      const std::string text = fmt::format("{:.3f} ({:.3f}-{:.3f})", r[0].get<double>(),
+                                           r[1].get<double>(), r[2].get<double>());
+      return r[1].get<double>() > 1.0 ? "**" + text + "**" : text;
+    };
     for (const json& e : sweep["entries"]) {
       md += fmt::format(" {} |", e["lg_rc"].get<int>());
       sep += "---|";
       const double value = e["rms"].get<double>();
-      rms += value == best ? fmt::format(" **{}** |", Mm(value)) : fmt::format(" {} |", Mm(value));
-      omega += fmt::format(" {:.3g} |", e["omega"].get<double>());
-      if (e.contains("near_scan")) {
-        near += fmt::format(" {} |", Mm(e["near_scan"]["median"].get<double>()));
+      rows[0].first +=
+          value == best ? fmt::format(" **{}** |", Mm(value)) : fmt::format(" {} |", Mm(value));
+      rows[2].first += fmt::format(" {:.3g} |", e["omega"].get<double>());
+      for (size_t k : {1, 3, 4}) {
+        const std::string& key = rows[k].second;
+        if (!e.contains(key)) {
+          complete[k] = false;
+        } else if (k == 3) {
+          rows[k].first += fmt::format(" {} |", Mm(e[key]["median"].get<double>()));
+        } else {
+          rows[k].first += " " + ratio(e[key]) + " |";
+        }
       }
     }
-    md += "\n" + sep + "\n" + rms + "\n" + omega + "\n";
-    if (near.size() > std::string("| near scans, median |").size()) md += near + "\n";
+    md += "\n" + sep + "\n";
+    for (size_t k = 0; k < rows.size(); ++k) {
+      if (complete[k]) md += rows[k].first + "\n";
+    }
+    if (complete[1]) {
+      md += fmt::format(
+          "\nEach entry over the adaptive one, with its 95 % interval (pairs: paired bootstrap{}); "
+          "in bold where the interval lies above 1, so that the samples tell the entry worse than "
+          "the adaptive ω.\n",
+          complete[4] ? fmt::format("; near scans: bootstrap over {:.3g} m cubes",
+                                    report.value("near_scan_cell", 0.0))
+                      : "");
+    }
     if (sweep.contains("adaptive")) {
       const json& a = sweep["adaptive"];
       md += fmt::format(
@@ -1478,16 +1584,19 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
     report["reference_candidates"] = num_candidates;
     json merging = json::object();
     std::map<std::string, MergingAccuracy> accuracy;
+    std::map<std::string, NearScanAccuracy> near_scan;
     for (const Method& m : methods) {
       accuracy[m.key] = ComputeMergingAccuracy(*m.model, m.scans, truth, &visibility);
       merging[m.key] = AccuracyToJson(accuracy[m.key]);
       if (!truth.sfm_point_world.empty()) {
-        merging[m.key]["near_scan"] = NearScanToJson(
-            ComputeNearScanAccuracy(*m.model, m.scans, truth, options.near_scan_radius));
+        near_scan[m.key] =
+            ComputeNearScanAccuracy(*m.model, m.scans, truth, options.near_scan_radius);
+        merging[m.key]["near_scan"] = NearScanToJson(near_scan[m.key]);
       }
     }
     report["reference_radius"] = reference_radius;
     report["near_scan_radius"] = options.near_scan_radius;
+    report["near_scan_cell"] = options.near_scan_cell;
     report["merging"] = merging;
     for (const char* method : {"coarse", "coarse_refined"}) {
       const json& c = merging[method];
@@ -1501,6 +1610,13 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
       if (c.contains("near_scan") && c["near_scan"]["median"].get<double>() > 0.0) {
         report[key + "_near_scan"] = merging["fine"]["near_scan"]["median"].get<double>() /
                                      c["near_scan"]["median"].get<double>();
+      }
+      if (near_scan.count(method)) {
+        if (const auto r = BootstrapMedianRatio(near_scan["fine"], near_scan[method],
+                                                options.near_scan_cell)) {
+          report[key + "_near_scan_interval"] = {r->low, r->high};
+          report["near_scan_cubes"] = r->num_clusters;
+        }
       }
     }
 
@@ -1517,17 +1633,30 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
                            ComputeNearScanAccuracy(r.reconstruction, PosesOf(r), truth,
                                                    options.near_scan_radius)});
       }
+      const auto adaptive = std::find_if(entries.begin(), entries.end(),
+                                         [](const SweepEntry& e) { return e.lg == 0; });
       json sweep = {{"entries", json::array()}};
       for (const SweepEntry& e : entries) {
-        sweep["entries"].push_back({{"lg_rc", e.lg},
-                                    {"omega", e.omega},
-                                    {"initial_cost_ratio", e.initial_cost_ratio},
-                                    {"iterations", e.iterations},
-                                    {"rms", e.accuracy.rms},
-                                    {"rms_indoor", e.accuracy.rms_indoor},
-                                    {"rms_outdoor", e.accuracy.rms_outdoor}});
-        if (!truth.sfm_point_world.empty())
-          sweep["entries"].back()["near_scan"] = NearScanToJson(e.near_scan);
+        json& entry =
+            sweep["entries"].emplace_back(json{{"lg_rc", e.lg},
+                                               {"omega", e.omega},
+                                               {"initial_cost_ratio", e.initial_cost_ratio},
+                                               {"iterations", e.iterations},
+                                               {"rms", e.accuracy.rms},
+                                               {"rms_indoor", e.accuracy.rms_indoor},
+                                               {"rms_outdoor", e.accuracy.rms_outdoor}});
+        if (!truth.sfm_point_world.empty()) entry["near_scan"] = NearScanToJson(e.near_scan);
+        // How far each entry lies from the adaptive ω, and whether the samples can tell.
+        if (adaptive == entries.end()) continue;
+        if (const auto r = BootstrapRmsRatio(e.accuracy.pairs, adaptive->accuracy.pairs)) {
+          entry["rms_over_adaptive"] = {r->ratio, r->low, r->high};
+        }
+        if (!truth.sfm_point_world.empty()) {
+          if (const auto r =
+                  BootstrapMedianRatio(e.near_scan, adaptive->near_scan, options.near_scan_cell)) {
+            entry["near_scan_over_adaptive"] = {r->ratio, r->low, r->high};
+          }
+        }
       }
       for (const SweepEntry& e : entries) {
         if (e.lg != 0) continue;

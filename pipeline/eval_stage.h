@@ -104,19 +104,23 @@ struct MergingAccuracy {
   std::vector<PairError> pairs;
 };
 
-// RMS(a) / RMS(b) over the reference pairs both measured (matched by point3D_id), with its 95 %
-// paired bootstrap interval: the common pairs resampled with replacement `resamples` times (a
-// fixed generator, so the interval is the same on every run), the ratio taken each time, and the
-// 2.5th and 97.5th percentiles kept. Twenty pairs, a few of them imprecise SfM points, make a
-// ratio's spread wide; the interval says which rankings the pairs can tell apart. nullopt with
-// fewer than 2 common pairs or when b's errors are all 0; scanmerge::Error for resamples < 1.
-struct RmsRatio {
-  double ratio = 0.0;  // over the common pairs
+// A ratio of two methods' errors over the samples both measured (matched by point3D_id), with its
+// 95 % paired bootstrap interval: the common samples' clusters resampled with replacement
+// `resamples` times (a fixed generator, so the interval is the same on every run), the ratio taken
+// each time, and the 2.5th and 97.5th percentiles kept. The interval says which rankings the
+// samples can tell apart.
+struct ErrorRatio {
+  double ratio = 0.0;  // over the common samples
   double low = 0.0, high = 0.0;
-  int num_pairs = 0;
+  int num_samples = 0;   // common samples
+  int num_clusters = 0;  // the units resampled
 };
-std::optional<RmsRatio> BootstrapRmsRatio(const std::vector<PairError>& a,
-                                          const std::vector<PairError>& b, int resamples = 2000);
+
+// RMS(a) / RMS(b) over the reference pairs, each pair its own cluster. Twenty pairs, a few of them
+// imprecise SfM points, make a ratio's spread wide. nullopt with fewer than 2 common pairs or when
+// b's errors are all 0; scanmerge::Error for resamples < 1.
+std::optional<ErrorRatio> BootstrapRmsRatio(const std::vector<PairError>& a,
+                                            const std::vector<PairError>& b, int resamples = 2000);
 
 // Which scans saw each reference point: per scan, one flag per truth.reference_pairs entry, set
 // when one of the scan's laser points (points_in_scan, its own frame) lies within `radius` metres
@@ -145,16 +149,32 @@ MergingAccuracy ComputeMergingAccuracy(const geom::Reconstruction& model,
 // picked ones. A point counts when it is in the model, truth.sfm_point_world has its true surface
 // point, and the nearest given scan's true origin lies within `radius` metres of it; it is
 // measured in that scan.
+struct NearScanError {
+  uint64_t point3D_id = 0;
+  Eigen::Vector3d world = Eigen::Vector3d::Zero();  // its true place
+  double error = 0.0;                               // metres, in its scan's frame
+};
+
 struct NearScanAccuracy {
   int num_points = 0;
   double median = 0.0;  // metres; 0 when no point was measured
   double p90 = 0.0;     // the 90th percentile
+  std::vector<NearScanError> points;
 };
 
 // Throws scanmerge::Error when `sfm_from_scan` names a scan truth/scans.json lacks.
 NearScanAccuracy ComputeNearScanAccuracy(const geom::Reconstruction& model,
                                          const ScanPoses& sfm_from_scan, const EvalTruth& truth,
                                          double radius);
+
+// median(a) / median(b) over the points both measured, with its interval from a cluster
+// bootstrap: the points are grouped by the cube of edge `cell` metres their true places fall in,
+// and cubes, not points, are resampled, since the points of one cube share the cameras that placed
+// them and so their errors (a bootstrap over points took 17 616 points near the small world's
+// scans for as many independent ones). nullopt with fewer than 2 cubes or when b's median is 0;
+// scanmerge::Error for resamples < 1 or cell <= 0.
+std::optional<ErrorRatio> BootstrapMedianRatio(const NearScanAccuracy& a, const NearScanAccuracy& b,
+                                               double cell, int resamples = 2000);
 
 // ---------------------------------------------------------------------------------------------
 // Pose errors.
@@ -239,6 +259,8 @@ struct EvalOptions {
   int reference_pairs = 40;
   // ComputeNearScanAccuracy's radius (metres): the SfM points this close to a scan are measured.
   double near_scan_radius = 10.0;
+  // BootstrapMedianRatio's cube edge (metres) for the near-scan intervals.
+  double near_scan_cell = 5.0;
   int curve_points = 40;     // thresholds over (0, 4 τ] for the curves
   bool baselines = true;     // the two ICP baselines (ComputeBaseline)
   bool omega_sweep = true;   // Table omega

@@ -108,5 +108,19 @@ TEST(Cli, RunAndDemoRejectABadTcBeforeAnyStage) {
   EXPECT_NE(help.output.find("--tc FLOAT=0.125"), std::string::npos) << help.output;
 }
 
+TEST(Cli, EvalRejectsBadDistancesBeforeReadingTheWorkspace) {
+  testing::ScopedTempDir dir;
+  const std::string ws = dir.File("ws");
+  for (const std::string option : {"--tau -1", "--reference-radius nan", "--near-scan-radius 0",
+                                   "--near-scan-cell 0", "--near-scan-cell inf"}) {
+    const Result r = RunCli("eval " + option + " --workspace " + ws);
+    EXPECT_EQ(r.exit_code, 2) << option << ": " << r.output;
+    const std::string flag = option.substr(0, option.find(' '));
+    EXPECT_EQ(r.output.rfind("scanmerge: error: " + flag + ": expected a number", 0), 0u)
+        << option << ": " << r.output;
+    EXPECT_FALSE(std::filesystem::exists(ws)) << option;
+  }
+}
+
 }  // namespace
 }  // namespace scanmerge

@@ -89,10 +89,30 @@ TEST_F(EvalSweepSlow, AdaptiveEntryIsTheMergeStagesSolveAndItsRanksCount) {
   EXPECT_EQ(adaptive["within_best_two"].get<bool>(), rank <= 2);
   EXPECT_EQ(adaptive["near_scan_rank"].get<int>(), near_scan_rank);
 
-  // report.md prints the same rank under the sweep's table.
+  // Each entry's ratio to the adaptive one, with an interval around it; the adaptive's own is 1.
+  for (const json& e : entries) {
+    SCOPED_TRACE(e["lg_rc"].get<int>());
+    const json& r = e["rms_over_adaptive"];
+    ASSERT_EQ(r.size(), 3u);
+    EXPECT_NEAR(r[0].get<double>(), e["rms"].get<double>() / zero["rms"].get<double>(), 1e-9);
+    EXPECT_LE(r[1].get<double>(), r[0].get<double>());
+    EXPECT_GE(r[2].get<double>(), r[0].get<double>());
+    const json& n = e["near_scan_over_adaptive"];
+    ASSERT_EQ(n.size(), 3u);
+    EXPECT_NEAR(n[0].get<double>(),
+                e["near_scan"]["median"].get<double>() / zero["near_scan"]["median"].get<double>(),
+                1e-9);
+    EXPECT_LE(n[1].get<double>(), n[0].get<double>());
+    EXPECT_GE(n[2].get<double>(), n[0].get<double>());
+  }
+  EXPECT_EQ(zero["rms_over_adaptive"], json::array({1.0, 1.0, 1.0}));
+
+  // report.md prints the same rank and the ratios under the sweep's table.
   const std::string md = testing::ReadBytes((ws_ / "eval" / "report.md").string());
   EXPECT_NE(md.find("| lg(r_c) | -3 | -2 | -1 | 0 | 1 | 2 | 3 |"), std::string::npos) << md;
   EXPECT_NE(md.find(fmt::format("rank {} of 7", rank)), std::string::npos) << md;
+  EXPECT_NE(md.find("| RMS / adaptive | "), std::string::npos) << md;
+  EXPECT_NE(md.find("| near scans / adaptive | "), std::string::npos) << md;
 }
 
 TEST_F(EvalSweepSlow, BaselinesAreMeasuredOnTheSamePairs) {

@@ -342,6 +342,7 @@ class EvalStageTest : public ::testing::Test {
     options.tau = 0.04;
     options.baselines = false;
     options.omega_sweep = false;
+    options.near_scan_cell = 0.25;  // a cube per near-scan point
     options.threads = 2;
     return options;
   }
@@ -489,7 +490,7 @@ std::vector<PairError> Pairs(const std::vector<double>& errors, uint64_t first_i
 TEST(BootstrapRmsRatio, KnownAnswers) {
   // Equal, or every pair twice as far: every resample gives the same ratio.
   const std::vector<double> b = {0.01, 0.02, 0.03, 0.04, 0.05};
-  std::optional<RmsRatio> r = BootstrapRmsRatio(Pairs(b), Pairs(b));
+  std::optional<ErrorRatio> r = BootstrapRmsRatio(Pairs(b), Pairs(b));
   ASSERT_TRUE(r.has_value());
   EXPECT_DOUBLE_EQ(r->ratio, 1.0);
   EXPECT_DOUBLE_EQ(r->low, 1.0);
@@ -500,7 +501,7 @@ TEST(BootstrapRmsRatio, KnownAnswers) {
   ASSERT_TRUE(r.has_value());
   EXPECT_NEAR(r->low, 2.0, 1e-12);
   EXPECT_NEAR(r->high, 2.0, 1e-12);
-  EXPECT_EQ(r->num_pairs, 5);
+  EXPECT_EQ(r->num_samples, 5);
 
   // Twenty pairs at 1 against 1, but one at 3: a resample with k copies of it gives
   // sqrt(1 + 0.4 k); 36 % have none (the 2.5th percentile is 1) and 1.6 % have more than 3
@@ -512,7 +513,7 @@ TEST(BootstrapRmsRatio, KnownAnswers) {
   EXPECT_DOUBLE_EQ(r->ratio, std::sqrt(28.0 / 20.0));
   EXPECT_DOUBLE_EQ(r->low, 1.0);
   EXPECT_DOUBLE_EQ(r->high, std::sqrt(2.2));
-  const std::optional<RmsRatio> again = BootstrapRmsRatio(Pairs(one_off), Pairs(ones));
+  const std::optional<ErrorRatio> again = BootstrapRmsRatio(Pairs(one_off), Pairs(ones));
   ASSERT_TRUE(again.has_value());
   EXPECT_EQ(again->low, r->low);
   EXPECT_EQ(again->high, r->high);
@@ -522,13 +523,78 @@ TEST(BootstrapRmsRatio, KnownAnswers) {
   std::swap(a[1], a[2]);
   r = BootstrapRmsRatio(a, Pairs({0.01, 0.02}));
   ASSERT_TRUE(r.has_value());
-  EXPECT_EQ(r->num_pairs, 2);
+  EXPECT_EQ(r->num_samples, 2);
   EXPECT_DOUBLE_EQ(r->ratio, 2.0);
 
   EXPECT_FALSE(BootstrapRmsRatio(Pairs({0.1}), Pairs({0.2})).has_value());  // one common pair
   EXPECT_FALSE(BootstrapRmsRatio(Pairs({0.1, 0.2}), Pairs({0.0, 0.0})).has_value());
   EXPECT_FALSE(BootstrapRmsRatio(Pairs({0.1, 0.2}), Pairs({0.1, 0.2}, 7)).has_value());
   EXPECT_THROW(BootstrapRmsRatio(Pairs(b), Pairs(b), 0), Error);
+}
+
+// Near-scan errors: point i at x = 10 * cube_of[i] + 0.1 i (one cube per 10 m with cell 5).
+NearScanAccuracy NearScan(const std::vector<double>& errors, const std::vector<int>& cube_of,
+                          uint64_t first_id = 1) {
+  NearScanAccuracy a;
+  for (size_t i = 0; i < errors.size(); ++i) {
+    a.points.push_back({first_id + i,
+                        Eigen::Vector3d(10.0 * cube_of[i] + 0.1 * static_cast<double>(i), 0, 0),
+                        errors[i]});
+  }
+  a.num_points = static_cast<int>(errors.size());
+  return a;
+}
+
+TEST(BootstrapMedianRatio, ResamplesCubesNotPoints) {
+  // Equal, or every point twice as far: every resample gives the same ratio.
+  const std::vector<int> two_cubes = {0, 0, 0, 1, 1, 1};
+  const std::vector<double> b = {0.01, 0.02, 0.03, 0.04, 0.05, 0.06};
+  std::optional<ErrorRatio> r =
+      BootstrapMedianRatio(NearScan(b, two_cubes), NearScan(b, two_cubes), 5.0);
+  ASSERT_TRUE(r.has_value());
+  EXPECT_DOUBLE_EQ(r->ratio, 1.0);
+  EXPECT_DOUBLE_EQ(r->low, 1.0);
+  EXPECT_DOUBLE_EQ(r->high, 1.0);
+  EXPECT_EQ(r->num_samples, 6);
+  EXPECT_EQ(r->num_clusters, 2);
+  std::vector<double> twice;
+  for (double e : b) twice.push_back(2.0 * e);
+  r = BootstrapMedianRatio(NearScan(twice, two_cubes), NearScan(b, two_cubes), 5.0);
+  ASSERT_TRUE(r.has_value());
+  EXPECT_NEAR(r->low, 2.0, 1e-12);
+  EXPECT_NEAR(r->high, 2.0, 1e-12);
+
+  // Cube 0 holds 15 points at 1, cube 1 five at 3, against 1 everywhere: the median ratio is 1.
+  // A resample of two cubes is cube 1 twice a quarter of the time, ratio 3, so the 97.5th
+  // percentile is 3. Resampled by point, the median would reach 3 only with 11 or more of the 5
+  // (probability 0.4 %), and the interval would end at 1.
+  std::vector<int> cube_of(20, 0);
+  std::vector<double> a(20, 1.0), ones(20, 1.0);
+  for (int i = 15; i < 20; ++i) {
+    cube_of[i] = 1;
+    a[i] = 3.0;
+  }
+  r = BootstrapMedianRatio(NearScan(a, cube_of), NearScan(ones, cube_of), 5.0);
+  ASSERT_TRUE(r.has_value());
+  EXPECT_DOUBLE_EQ(r->ratio, 1.0);
+  EXPECT_DOUBLE_EQ(r->low, 1.0);
+  EXPECT_DOUBLE_EQ(r->high, 3.0);
+  // Cubes of 100 m hold all 20 points in one: nothing to resample.
+  EXPECT_FALSE(
+      BootstrapMedianRatio(NearScan(a, cube_of), NearScan(ones, cube_of), 100.0).has_value());
+
+  // Points are matched by id: the one that b lacks is left out.
+  r = BootstrapMedianRatio(NearScan({0.5, 0.02, 0.04}, {0, 0, 1}, 0),
+                           NearScan({0.01, 0.02}, {0, 1}), 5.0);
+  ASSERT_TRUE(r.has_value());
+  EXPECT_EQ(r->num_samples, 2);
+  EXPECT_DOUBLE_EQ(r->ratio, 0.03 / 0.015);
+
+  EXPECT_FALSE(
+      BootstrapMedianRatio(NearScan(b, two_cubes), NearScan({0, 0, 0, 0, 0, 0}, two_cubes), 5.0)
+          .has_value());
+  EXPECT_THROW(BootstrapMedianRatio(NearScan(b, two_cubes), NearScan(b, two_cubes), 0.0), Error);
+  EXPECT_THROW(BootstrapMedianRatio(NearScan(b, two_cubes), NearScan(b, two_cubes), 5.0, 0), Error);
 }
 
 TEST_F(EvalStageTest, PoseErrorsAfterTheBestSimilarity) {
@@ -583,7 +649,10 @@ TEST_F(EvalStageTest, StageWritesTheReportWithKnownValues) {
   EXPECT_NEAR(report["fine_over_coarse_refined"].get<double>(), 0.1 / std::sqrt(0.045), 1e-9);
   EXPECT_NEAR(report["merging"]["coarse"]["rms"].get<double>(), std::sqrt(0.18), 1e-9);
   EXPECT_NEAR(report["fine_over_coarse"].get<double>(), 0.1 / std::sqrt(0.18), 1e-9);
-  for (const char* key : {"fine_over_coarse", "fine_over_coarse_refined"}) {
+  // Each near-scan point in a cube of its own (Options): the intervals resample all four.
+  EXPECT_EQ(report["near_scan_cubes"].get<int>(), 4);
+  for (const char* key : {"fine_over_coarse", "fine_over_coarse_refined",
+                          "fine_over_coarse_near_scan", "fine_over_coarse_refined_near_scan"}) {
     const json& interval = report[std::string(key) + "_interval"];
     ASSERT_EQ(interval.size(), 2u) << key;
     EXPECT_LT(interval[0].get<double>(), report[key].get<double>()) << key;
@@ -601,6 +670,8 @@ TEST_F(EvalStageTest, StageWritesTheReportWithKnownValues) {
   EXPECT_NEAR(report["merging"]["coarse"]["near_scan"]["median"].get<double>(), 0.3, 1e-9);
   EXPECT_NEAR(report["fine_over_coarse_near_scan"].get<double>(), 0.0, 1e-9);
   EXPECT_NEAR(report["fine_over_coarse_refined_near_scan"].get<double>(), 0.0, 1e-9);
+  EXPECT_NE(summary.markdown.find("bootstrap over the 4 cubes of 0.25 m"), std::string::npos)
+      << summary.markdown;
   EXPECT_NE(summary.markdown.find("| near scans | 300.00 mm \\| 600.00 mm (4 points) | 150.00 mm "
                                   "\\| 300.00 mm (4 points) |"),
             std::string::npos)
