@@ -1308,15 +1308,27 @@ std::string MarkdownTables(const json& report) {
     const json& i = report[key + "_interval"];
     return fmt::format(" ({:.2f}-{:.2f})", i[0].get<double>(), i[1].get<double>());
   };
-  if (report.contains("fine_over_coarse")) {
-    md += fmt::format("\nFine / coarse: {:.3f}{}", report["fine_over_coarse"].get<double>(),
-                      interval("fine_over_coarse"));
-    if (report.contains("fine_over_coarse_refined")) {
-      md += fmt::format("; fine / (coarse + reprojection): {:.3f}{}",
-                        report["fine_over_coarse_refined"].get<double>(),
-                        interval("fine_over_coarse_refined"));
+  // "fine / coarse: 0.431 (0.28-0.80); fine / (coarse + reprojection): ..." over the methods
+  // measured, of the pairs' RMS (suffix "") or the near-scan median ("_near_scan").
+  auto ratios = [&](const std::string& suffix) {
+    const std::pair<const char*, const char*> labels[] = {
+        {"coarse", "coarse"},
+        {"coarse_refined", "(coarse + reprojection)"},
+        {"similarity_icp", "Knapitsch et al."},
+        {"point_to_plane_icp", "Schöps et al."}};
+    std::vector<std::string> items;
+    for (const auto& [method, label] : labels) {
+      const std::string key = std::string("fine_over_") + method + suffix;
+      if (!report.contains(key)) continue;
+      items.push_back(
+          fmt::format("fine / {}: {:.3f}{}", label, report[key].get<double>(), interval(key)));
     }
-    md += ".";
+    return fmt::format("{}", fmt::join(items, "; "));
+  };
+  if (report.contains("fine_over_coarse")) {
+    std::string line = ratios("");
+    line[0] = 'F';
+    md += "\n" + line + ".";
     if (report.contains("fine_over_coarse_interval")) {
       md += " In brackets: the 95 % interval of a paired bootstrap over the pairs both measured.";
     }
@@ -1337,15 +1349,7 @@ std::string MarkdownTables(const json& report) {
                          Mm(n["p90"].get<double>()), n["num_points"].get<int>());
     }
     md += "\n" + sep + "\n" + row + "\n";
-    md += fmt::format("\nFine / coarse, near scans: {:.3f}{}",
-                      report["fine_over_coarse_near_scan"].get<double>(),
-                      interval("fine_over_coarse_near_scan"));
-    if (report.contains("fine_over_coarse_refined_near_scan")) {
-      md += fmt::format("; fine / (coarse + reprojection): {:.3f}{}",
-                        report["fine_over_coarse_refined_near_scan"].get<double>(),
-                        interval("fine_over_coarse_refined_near_scan"));
-    }
-    md += ".";
+    md += "\nNear scans, " + ratios("_near_scan") + ".";
     if (report.contains("fine_over_coarse_near_scan_interval")) {
       md += fmt::format(
           " In brackets: the 95 % interval of a bootstrap over the {} cubes of {:.3g} m the points "
@@ -1598,7 +1602,9 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
     report["near_scan_radius"] = options.near_scan_radius;
     report["near_scan_cell"] = options.near_scan_cell;
     report["merging"] = merging;
-    for (const char* method : {"coarse", "coarse_refined"}) {
+    for (const char* method :
+         {"coarse", "coarse_refined", "similarity_icp", "point_to_plane_icp"}) {
+      if (!merging.contains(method)) continue;
       const json& c = merging[method];
       const std::string key = std::string("fine_over_") + method;
       if (c["rms"].get<double>() > 0.0) {

@@ -670,6 +670,10 @@ TEST_F(EvalStageTest, StageWritesTheReportWithKnownValues) {
   EXPECT_NEAR(report["merging"]["coarse"]["near_scan"]["median"].get<double>(), 0.3, 1e-9);
   EXPECT_NEAR(report["fine_over_coarse_near_scan"].get<double>(), 0.0, 1e-9);
   EXPECT_NEAR(report["fine_over_coarse_refined_near_scan"].get<double>(), 0.0, 1e-9);
+  EXPECT_NE(summary.markdown.find("\nFine / coarse: 0.236 ("), std::string::npos)
+      << summary.markdown;
+  EXPECT_NE(summary.markdown.find("\nNear scans, fine / coarse: 0.000 ("), std::string::npos)
+      << summary.markdown;
   EXPECT_NE(summary.markdown.find("bootstrap over the 4 cubes of 0.25 m"), std::string::npos)
       << summary.markdown;
   EXPECT_NE(summary.markdown.find("| near scans | 300.00 mm \\| 600.00 mm (4 points) | 150.00 mm "
