@@ -1621,7 +1621,7 @@ StageOutcome RunEvalStage(const Workspace& workspace, const EvalOptions& options
         if (const auto r = BootstrapMedianRatio(near_scan["fine"], near_scan[method],
                                                 options.near_scan_cell)) {
           report[key + "_near_scan_interval"] = {r->low, r->high};
-          report["near_scan_cubes"] = r->num_clusters;
+          if (key == "fine_over_coarse") report["near_scan_cubes"] = r->num_clusters;
         }
       }
     }
