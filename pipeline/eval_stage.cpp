@@ -116,17 +116,14 @@ std::vector<MeasuringScan> MeasuringScans(const ScanPoses& sfm_from_scan, const 
   return scans;
 }
 
-// Reorders *values.
-double MedianInPlace(std::vector<double>* values) {
-  if (values->empty()) return 0.0;
-  const size_t mid = values->size() / 2;
-  std::nth_element(values->begin(), values->begin() + mid, values->end());
-  const double upper = (*values)[mid];
-  if (values->size() % 2 == 1) return upper;
-  return 0.5 * (upper + *std::max_element(values->begin(), values->begin() + mid));
+double Median(std::vector<double> values) {
+  if (values.empty()) return 0.0;
+  const size_t mid = values.size() / 2;
+  std::nth_element(values.begin(), values.begin() + mid, values.end());
+  const double upper = values[mid];
+  if (values.size() % 2 == 1) return upper;
+  return 0.5 * (upper + *std::max_element(values.begin(), values.begin() + mid));
 }
-
-double Median(std::vector<double> values) { return MedianInPlace(&values); }
 
 }  // namespace
 
@@ -267,13 +264,49 @@ namespace {
 
 enum class Statistic { kRms, kMedian };
 
-// Reorders *values for a median.
-double StatisticOf(Statistic statistic, std::vector<double>* values) {
-  if (statistic == Statistic::kMedian) return MedianInPlace(values);
-  double sum = 0.0;
-  for (double v : *values) sum += v * v;
-  return values->empty() ? 0.0 : std::sqrt(sum / static_cast<double>(values->size()));
-}
+// The statistic of one side of the samples, each weighted by how often a resample drew its
+// cluster, without copying them: a median walks the samples in the order of their values (sorted
+// once) to the middle rank of the weighted multiset.
+class WeightedStatistic {
+ public:
+  WeightedStatistic(Statistic statistic, std::vector<double> values,
+                    const std::vector<uint32_t>& cluster_of)
+      : statistic_(statistic), values_(std::move(values)), cluster_of_(cluster_of) {
+    order_.resize(values_.size());
+    std::iota(order_.begin(), order_.end(), size_t{0});
+    std::sort(order_.begin(), order_.end(),
+              [&](size_t i, size_t j) { return values_[i] < values_[j]; });
+  }
+
+  // weight[c]: the draws of cluster c; total: the samples drawn (sum of weight over the samples).
+  double Of(const std::vector<uint32_t>& weight, size_t total) const {
+    if (total == 0) return 0.0;
+    if (statistic_ == Statistic::kRms) {
+      double sum = 0.0;
+      for (size_t i = 0; i < values_.size(); ++i) {
+        sum += weight[cluster_of_[i]] * values_[i] * values_[i];
+      }
+      return std::sqrt(sum / static_cast<double>(total));
+    }
+    // The values at ranks (total - 1) / 2 and total / 2 of the multiset; their mean is the median.
+    const size_t lower_rank = (total - 1) / 2, upper_rank = total / 2;
+    double lower = 0.0;
+    size_t seen = 0;  // samples of the multiset before this value
+    for (size_t i : order_) {
+      const size_t w = weight[cluster_of_[i]];
+      if (seen <= lower_rank && lower_rank < seen + w) lower = values_[i];
+      if (upper_rank < seen + w) return 0.5 * (lower + values_[i]);
+      seen += w;
+    }
+    return lower;  // not reached: seen ends at total
+  }
+
+ private:
+  Statistic statistic_;
+  std::vector<double> values_;
+  const std::vector<uint32_t>& cluster_of_;
+  std::vector<size_t> order_;
+};
 
 // statistic(a) / statistic(b) over `samples` (a, b), clusters[c] the indices of cluster c, with the
 // cluster bootstrap's 95 % interval.
@@ -281,24 +314,26 @@ std::optional<ErrorRatio> BootstrapRatio(const std::vector<std::pair<double, dou
                                          const std::vector<std::vector<size_t>>& clusters,
                                          Statistic statistic, int resamples) {
   if (resamples < 1) throw Error("", "resamples", "must be >= 1");
-  std::vector<double> a, b;
-  auto ratio_of = [&](auto&& cluster_of) {
-    a.clear();
-    b.clear();
-    for (size_t c = 0; c < clusters.size(); ++c) {
-      for (size_t i : clusters[cluster_of(c)]) {
-        a.push_back(samples[i].first);
-        b.push_back(samples[i].second);
-      }
-    }
-    const double denominator = StatisticOf(statistic, &b);
-    return denominator > 0.0 ? StatisticOf(statistic, &a) / denominator
+  std::vector<uint32_t> cluster_of(samples.size());
+  for (size_t c = 0; c < clusters.size(); ++c) {
+    for (size_t i : clusters[c]) cluster_of[i] = static_cast<uint32_t>(c);
+  }
+  std::vector<double> a(samples.size()), b(samples.size());
+  for (size_t i = 0; i < samples.size(); ++i) std::tie(a[i], b[i]) = samples[i];
+  const WeightedStatistic of_a(statistic, std::move(a), cluster_of);
+  const WeightedStatistic of_b(statistic, std::move(b), cluster_of);
+  std::vector<uint32_t> weight(clusters.size(), 1);
+  auto ratio_of = [&]() {
+    size_t total = 0;
+    for (size_t c = 0; c < clusters.size(); ++c) total += weight[c] * clusters[c].size();
+    const double denominator = of_b.Of(weight, total);
+    return denominator > 0.0 ? of_a.Of(weight, total) / denominator
                              : std::numeric_limits<double>::quiet_NaN();
   };
   ErrorRatio result;
   result.num_samples = static_cast<int>(samples.size());
   result.num_clusters = static_cast<int>(clusters.size());
-  result.ratio = ratio_of([](size_t c) { return c; });
+  result.ratio = ratio_of();
   if (clusters.size() < 2 || !std::isfinite(result.ratio)) return std::nullopt;
   // mt19937_64 is the same everywhere; the standard distributions are not, so indices are drawn
   // from its top 53 bits.
@@ -306,10 +341,12 @@ std::optional<ErrorRatio> BootstrapRatio(const std::vector<std::pair<double, dou
   std::vector<double> ratios;
   ratios.reserve(resamples);
   const size_t n = clusters.size();
-  std::vector<size_t> draw(n);
   for (int r = 0; r < resamples; ++r) {
-    for (size_t& c : draw) c = static_cast<size_t>(static_cast<double>(rng() >> 11) * 0x1p-53 * n);
-    const double ratio = ratio_of([&](size_t c) { return draw[c]; });
+    std::fill(weight.begin(), weight.end(), 0);
+    for (size_t k = 0; k < n; ++k) {
+      ++weight[static_cast<size_t>(static_cast<double>(rng() >> 11) * 0x1p-53 * n)];
+    }
+    const double ratio = ratio_of();
     if (std::isfinite(ratio)) ratios.push_back(ratio);
   }
   if (ratios.empty()) return std::nullopt;

@@ -1,9 +1,11 @@
 #include "pipeline/eval_stage.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <map>
 #include <optional>
+#include <random>
 #include <string>
 #include <utility>
 #include <vector>
@@ -583,6 +585,12 @@ TEST(BootstrapMedianRatio, ResamplesCubesNotPoints) {
   EXPECT_FALSE(
       BootstrapMedianRatio(NearScan(a, cube_of), NearScan(ones, cube_of), 100.0).has_value());
 
+  // An odd count: the middle value (3 of 1..5 against 1).
+  r = BootstrapMedianRatio(NearScan({5, 1, 4, 2, 3}, {0, 0, 0, 1, 1}),
+                           NearScan({1, 1, 1, 1, 1}, {0, 0, 0, 1, 1}), 5.0);
+  ASSERT_TRUE(r.has_value());
+  EXPECT_DOUBLE_EQ(r->ratio, 3.0);
+
   // Points are matched by id: the one that b lacks is left out.
   r = BootstrapMedianRatio(NearScan({0.5, 0.02, 0.04}, {0, 0, 1}, 0),
                            NearScan({0.01, 0.02}, {0, 1}), 5.0);
@@ -595,6 +603,58 @@ TEST(BootstrapMedianRatio, ResamplesCubesNotPoints) {
           .has_value());
   EXPECT_THROW(BootstrapMedianRatio(NearScan(b, two_cubes), NearScan(b, two_cubes), 0.0), Error);
   EXPECT_THROW(BootstrapMedianRatio(NearScan(b, two_cubes), NearScan(b, two_cubes), 5.0, 0), Error);
+}
+
+// The interval is the plain cluster bootstrap's, resampling by copying: the same draws (the top
+// 53 bits of mt19937_64(1)), each drawn cube's points copied, the medians taken.
+TEST(BootstrapMedianRatio, MatchesResamplingByCopying) {
+  std::mt19937_64 data(7);
+  std::vector<double> a, b;
+  std::vector<int> cube_of;
+  for (int i = 0; i < 301; ++i) {
+    cube_of.push_back(static_cast<int>(data() % 13));
+    a.push_back(static_cast<double>(data() % 1000) * 1e-4 * (1 + cube_of.back() % 3));
+    b.push_back(static_cast<double>(data() % 1000) * 1e-4);
+  }
+  // NearScan spreads the points along x by 0.1 m each, which would carry 301 of them across
+  // cubes: place each at its cube's corner instead.
+  NearScanAccuracy near_a = NearScan(a, cube_of), near_b = NearScan(b, cube_of);
+  for (size_t i = 0; i < cube_of.size(); ++i) near_a.points[i].world.x() = 10.0 * cube_of[i];
+  const std::optional<ErrorRatio> r = BootstrapMedianRatio(near_a, near_b, 5.0);
+  ASSERT_TRUE(r.has_value());
+  EXPECT_EQ(r->num_clusters, 13);
+
+  std::vector<std::vector<size_t>> members(13);
+  for (size_t i = 0; i < cube_of.size(); ++i) members[cube_of[i]].push_back(i);
+  // Clusters in the order their first point appears, as BootstrapMedianRatio numbers them.
+  std::vector<int> order;
+  for (int c : cube_of) {
+    if (std::find(order.begin(), order.end(), c) == order.end()) order.push_back(c);
+  }
+  auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    const size_t n = v.size();
+    return n % 2 == 1 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+  };
+  EXPECT_DOUBLE_EQ(r->ratio, median(a) / median(b));
+  std::mt19937_64 rng(1);
+  std::vector<double> ratios;
+  for (int k = 0; k < 2000; ++k) {
+    std::vector<double> ra, rb;
+    for (int d = 0; d < 13; ++d) {
+      const int c = order[static_cast<size_t>(static_cast<double>(rng() >> 11) * 0x1p-53 * 13)];
+      for (size_t i : members[c]) {
+        ra.push_back(a[i]);
+        rb.push_back(b[i]);
+      }
+    }
+    ratios.push_back(median(ra) / median(rb));
+  }
+  std::sort(ratios.begin(), ratios.end());
+  EXPECT_DOUBLE_EQ(r->low, ratios[static_cast<size_t>(std::floor(0.025 * 1999))]);
+  EXPECT_DOUBLE_EQ(r->high, ratios[static_cast<size_t>(std::ceil(0.975 * 1999))]);
+  EXPECT_LT(r->low, r->ratio);
+  EXPECT_GT(r->high, r->ratio);
 }
 
 TEST_F(EvalStageTest, PoseErrorsAfterTheBestSimilarity) {
