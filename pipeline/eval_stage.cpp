@@ -4,10 +4,12 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <limits>
 #include <numeric>
 #include <random>
 #include <tuple>
+#include <type_traits>
 #include <unordered_map>
 #include <unordered_set>
 
@@ -308,12 +310,28 @@ class WeightedStatistic {
   std::vector<size_t> order_;
 };
 
-// statistic(a) / statistic(b) over `samples` (a, b), clusters[c] the indices of cluster c, with the
-// cluster bootstrap's 95 % interval.
-std::optional<ErrorRatio> BootstrapRatio(const std::vector<std::pair<double, double>>& samples,
-                                         const std::vector<std::vector<size_t>>& clusters,
-                                         Statistic statistic, int resamples) {
+// statistic(a) / statistic(b) over the samples both measured (matched by point3D_id), with the 95 %
+// interval of a bootstrap over their clusters: samples whose cluster_key is the same are drawn
+// together.
+template <typename Sample, typename ClusterKey>
+std::optional<ErrorRatio> BootstrapRatio(const std::vector<Sample>& a_samples,
+                                         const std::vector<Sample>& b_samples,
+                                         const ClusterKey& cluster_key, Statistic statistic,
+                                         int resamples) {
   if (resamples < 1) throw Error("", "resamples", "must be >= 1");
+  std::unordered_map<uint64_t, double> b_error;
+  for (const Sample& p : b_samples) b_error[p.point3D_id] = p.error;
+  std::vector<std::pair<double, double>> samples;  // (a, b) per common sample
+  std::map<std::invoke_result_t<ClusterKey, const Sample&>, size_t> cluster_of_key;
+  std::vector<std::vector<size_t>> clusters;  // clusters[c]: the indices of cluster c's samples
+  for (const Sample& p : a_samples) {
+    const auto it = b_error.find(p.point3D_id);
+    if (it == b_error.end()) continue;
+    const auto [entry, added] = cluster_of_key.try_emplace(cluster_key(p), clusters.size());
+    if (added) clusters.emplace_back();
+    clusters[entry->second].push_back(samples.size());
+    samples.emplace_back(p.error, it->second);
+  }
   std::vector<uint32_t> cluster_of(samples.size());
   for (size_t c = 0; c < clusters.size(); ++c) {
     for (size_t i : clusters[c]) cluster_of[i] = static_cast<uint32_t>(c);
@@ -361,17 +379,8 @@ std::optional<ErrorRatio> BootstrapRatio(const std::vector<std::pair<double, dou
 
 std::optional<ErrorRatio> BootstrapRmsRatio(const std::vector<PairError>& a,
                                             const std::vector<PairError>& b, int resamples) {
-  std::unordered_map<uint64_t, double> b_error;
-  for (const PairError& p : b) b_error[p.point3D_id] = p.error;
-  std::vector<std::pair<double, double>> samples;  // (a, b) per common pair
-  std::vector<std::vector<size_t>> clusters;
-  for (const PairError& p : a) {
-    const auto it = b_error.find(p.point3D_id);
-    if (it == b_error.end()) continue;
-    clusters.push_back({samples.size()});
-    samples.emplace_back(p.error, it->second);
-  }
-  return BootstrapRatio(samples, clusters, Statistic::kRms, resamples);
+  return BootstrapRatio(
+      a, b, [](const PairError& p) { return p.point3D_id; }, Statistic::kRms, resamples);
 }
 
 MergingAccuracy ComputeMergingAccuracy(const geom::Reconstruction& model,
@@ -424,7 +433,6 @@ NearScanAccuracy ComputeNearScanAccuracy(const geom::Reconstruction& model,
                                          double radius) {
   const std::vector<MeasuringScan> scans = MeasuringScans(sfm_from_scan, truth);
   NearScanAccuracy accuracy;
-  std::vector<double> errors;
   for (const geom::Point3D& point : model.points3D) {
     const auto truth_it = truth.sfm_point_world.find(point.point3D_id);
     if (truth_it == truth.sfm_point_world.end()) continue;
@@ -437,11 +445,14 @@ NearScanAccuracy ComputeNearScanAccuracy(const geom::Reconstruction& model,
       }
     }
     if (best == nullptr || (best->origin_in_world - world).norm() > radius) continue;
-    errors.push_back((best->scan_from_sfm * point.xyz - best->scan_from_world * world).norm());
-    accuracy.points.push_back({point.point3D_id, world, errors.back()});
+    accuracy.points.push_back(
+        {point.point3D_id, world,
+         (best->scan_from_sfm * point.xyz - best->scan_from_world * world).norm()});
   }
-  accuracy.num_points = static_cast<int>(errors.size());
-  if (errors.empty()) return accuracy;
+  accuracy.num_points = static_cast<int>(accuracy.points.size());
+  if (accuracy.points.empty()) return accuracy;
+  std::vector<double> errors;
+  for (const NearScanError& p : accuracy.points) errors.push_back(p.error);
   accuracy.median = Median(errors);
   const auto p90 =
       errors.begin() + std::min(errors.size() - 1, size_t(0.9 * double(errors.size())));
@@ -453,24 +464,12 @@ NearScanAccuracy ComputeNearScanAccuracy(const geom::Reconstruction& model,
 std::optional<ErrorRatio> BootstrapMedianRatio(const NearScanAccuracy& a, const NearScanAccuracy& b,
                                                double cell, int resamples) {
   if (!(cell > 0.0) || !std::isfinite(cell)) throw Error("", "cell", "must be finite and > 0");
-  std::unordered_map<uint64_t, double> b_error;
-  for (const NearScanError& p : b.points) b_error[p.point3D_id] = p.error;
-  std::vector<std::pair<double, double>> samples;
-  std::map<std::array<int64_t, 3>, size_t> cluster_of_cube;
-  std::vector<std::vector<size_t>> clusters;
-  for (const NearScanError& p : a.points) {
-    const auto it = b_error.find(p.point3D_id);
-    if (it == b_error.end()) continue;
+  const auto cube_of = [cell](const NearScanError& p) {
     const Eigen::Vector3d cube = (p.world / cell).array().floor();
-    const auto [entry, added] =
-        cluster_of_cube.try_emplace({static_cast<int64_t>(cube.x()), static_cast<int64_t>(cube.y()),
-                                     static_cast<int64_t>(cube.z())},
-                                    clusters.size());
-    if (added) clusters.emplace_back();
-    clusters[entry->second].push_back(samples.size());
-    samples.emplace_back(p.error, it->second);
-  }
-  return BootstrapRatio(samples, clusters, Statistic::kMedian, resamples);
+    return std::array<int64_t, 3>{static_cast<int64_t>(cube.x()), static_cast<int64_t>(cube.y()),
+                                  static_cast<int64_t>(cube.z())};
+  };
+  return BootstrapRatio(a.points, b.points, cube_of, Statistic::kMedian, resamples);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -1399,15 +1398,6 @@ std::string MarkdownTables(const json& report) {
   if (report.contains("omega_sweep")) {
     const json& sweep = report["omega_sweep"];
     md += "\n### ω sweep (Table omega: RMS against lg(r_c), r_c = C_S(ω) / C_R)\n\n| lg(r_c) |";
-    // Rows that some entry lacks (no truth of the SfM points, no adaptive entry) are left out.
-    std::vector<std::pair<std::string, std::string>> rows = {
-        {"| RMS |", ""},
-        {"| RMS / adaptive |", "rms_over_adaptive"},
-        {"| ω |", ""},
-        {"| near scans, median |", "near_scan"},
-        {"| near scans / adaptive |", "near_scan_over_adaptive"}};
-    std::vector<bool> complete(rows.size(), true);
-    std::string sep = "|---|";
     double best = std::numeric_limits<double>::infinity();
     for (const json& e : sweep["entries"]) best = std::min(best, e["rms"].get<double>());
     // A ratio with its 95 % interval, bold where the interval lies above 1 (the samples tell the
@@ -1417,36 +1407,49 @@ std::string MarkdownTables(const json& report) {
                                            r[1].get<double>(), r[2].get<double>());
       return r[1].get<double>() > 1.0 ? "**" + text + "**" : text;
     };
+    // One row per entry key; a row that some entry lacks (no truth of the SfM points, no adaptive
+    // entry) is left out.
+    struct Row {
+      std::string text;
+      const char* key;
+      std::function<std::string(const json&)> cell;
+      bool complete = true;
+    };
+    std::vector<Row> rows = {
+        {"| RMS |", "rms",
+         [&](const json& v) {
+           const double value = v.get<double>();
+           return value == best ? "**" + Mm(value) + "**" : Mm(value);
+         }},
+        {"| RMS / adaptive |", "rms_over_adaptive", ratio},
+        {"| ω |", "omega", [](const json& v) { return fmt::format("{:.3g}", v.get<double>()); }},
+        {"| near scans, median |", "near_scan",
+         [](const json& v) { return Mm(v["median"].get<double>()); }},
+        {"| near scans / adaptive |", "near_scan_over_adaptive", ratio}};
+    std::string sep = "|---|";
     for (const json& e : sweep["entries"]) {
       md += fmt::format(" {} |", e["lg_rc"].get<int>());
       sep += "---|";
-      const double value = e["rms"].get<double>();
-      rows[0].first +=
-          value == best ? fmt::format(" **{}** |", Mm(value)) : fmt::format(" {} |", Mm(value));
-      rows[2].first += fmt::format(" {:.3g} |", e["omega"].get<double>());
-      for (size_t k : {1, 3, 4}) {
-        const std::string& key = rows[k].second;
-        if (!e.contains(key)) {
-          complete[k] = false;
-        } else if (k == 3) {
-          rows[k].first += fmt::format(" {} |", Mm(e[key]["median"].get<double>()));
+      for (Row& row : rows) {
+        if (!e.contains(row.key)) {
+          row.complete = false;
         } else {
-          rows[k].first += " " + ratio(e[key]) + " |";
+          row.text += " " + row.cell(e[row.key]) + " |";
         }
       }
     }
     md += "\n" + sep + "\n";
-    for (size_t k = 0; k < rows.size(); ++k) {
-      if (complete[k]) md += rows[k].first + "\n";
+    for (const Row& row : rows) {
+      if (row.complete) md += row.text + "\n";
     }
-    if (complete[1]) {
+    if (rows[1].complete) {
       md += fmt::format(
           "\nEach entry over the adaptive one, with its 95 % interval (pairs: paired bootstrap{}); "
           "in bold where the interval lies above 1, so that the samples tell the entry worse than "
           "the adaptive ω.\n",
-          complete[4] ? fmt::format("; near scans: bootstrap over {:.3g} m cubes",
-                                    report.value("near_scan_cell", 0.0))
-                      : "");
+          rows[4].complete ? fmt::format("; near scans: bootstrap over {:.3g} m cubes",
+                                         report.value("near_scan_cell", 0.0))
+                           : "");
     }
     if (sweep.contains("adaptive")) {
       const json& a = sweep["adaptive"];
